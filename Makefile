@@ -1,0 +1,42 @@
+# tcement: the two commands of the README (`make demo`, `make test`) do every set-up step on a
+# fresh Debian machine: the virtual environment, the package, and Mesa's Vulkan (lavapipe) for
+# offscreen rendering when no Vulkan loader is present.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.tcement-installed
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: demo test bench vulkan venv clean
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+# Install lavapipe (Mesa's CPU Vulkan) when the Vulkan loader or a driver is missing. A failure here
+# is not fatal: runs still simulate and write metrics, and say how to get rendering.
+vulkan:
+	@if ldconfig -p | grep -q 'libvulkan.so.1' && ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1; then \
+	  echo "vulkan: loader and driver present"; \
+	else \
+	  echo "vulkan: installing mesa-vulkan-drivers libvulkan1"; \
+	  ( $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq \
+	      mesa-vulkan-drivers libvulkan1 >/dev/null ) \
+	  || echo "vulkan: could not install Mesa Vulkan; rendering will be skipped"; \
+	fi
+
+demo: $(STAMP) vulkan
+	$(PY) -m tcement.demo
+
+test: $(STAMP) vulkan
+	$(PY) -m pytest -q -n 2 --dist loadfile
+
+bench: $(STAMP)
+	$(PY) -m tcement.bench
+
+clean:
+	rm -rf $(VENV) build *.egg-info

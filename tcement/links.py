@@ -1,0 +1,217 @@
+"""Interaction (LIA) parameter types.
+
+Each class describes the force law of a link between two masses in the CORDIS-ANIMA sense.
+With ``d = |X1 - X2|`` and ``u = (X1 - X2) / d`` the force on mass 1 is ``f * u`` and on mass 2
+``-f * u``; a positive scalar ``f`` pushes the masses apart.
+
+All values are SI: stiffness in N/m, damping (viscosity) in N*s/m, lengths in m.
+Parameters may be scalars or per-link arrays (bulk :meth:`SceneBuilder.add_links`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+# Link type codes used by the kernels.
+VISCO_ELASTIC = 0
+BUFFER = 1
+VISCO_ELASTIC_BUFFER = 2
+CEMENT = 3
+
+TYPE_NAMES = {
+    VISCO_ELASTIC: "visco-elastic",
+    BUFFER: "buffer",
+    VISCO_ELASTIC_BUFFER: "visco-elastic buffer",
+    CEMENT: "cement",
+}
+
+
+def _check_nonneg(owner: str, name: str, value) -> None:
+    arr = np.asarray(value, dtype=np.float64)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
+    if np.any(arr < 0):
+        raise ValueError(f"{owner}.{name} must be >= 0, got {value!r}")
+
+
+def _check_pos(owner: str, name: str, value) -> None:
+    arr = np.asarray(value, dtype=np.float64)
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"{owner}.{name} must be finite and > 0, got {value!r}")
+
+
+class LinkParams:
+    """Base class of link parameter sets."""
+
+    type_code: int = -1
+
+    def _validate(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is None:
+                continue
+            _check_nonneg(type(self).__name__, f.name, v)
+
+    def __post_init__(self) -> None:
+        self._validate()
+
+
+@dataclass(frozen=True)
+class ViscoElastic(LinkParams):
+    """Linear spring and dashpot: ``f = -k (d - d0) - z (d(n) - d(n-1)) / T``.
+
+    stiffness: k, N/m. damping: z, N*s/m. The rest length d0 is given to ``add_link``
+    (default: the current distance).
+    """
+
+    stiffness: object = 0.0
+    damping: object = 0.0
+    type_code = VISCO_ELASTIC
+
+
+@dataclass(frozen=True)
+class Buffer(LinkParams):
+    """Thresholded spring (paper: "buffer"): ``f = -k (d - de0)`` while ``d < de0``, else 0.
+
+    stiffness: k, N/m. threshold: de0, m (the contact distance).
+    """
+
+    stiffness: object = 0.0
+    threshold: object = 0.0
+    type_code = BUFFER
+
+    def _validate(self) -> None:
+        _check_nonneg("Buffer", "stiffness", self.stiffness)
+        _check_pos("Buffer", "threshold", self.threshold)
+
+
+@dataclass(frozen=True)
+class ViscoElasticBuffer(LinkParams):
+    """Buffer with a dashpot acting together with it, both only while ``d < de0``.
+
+    stiffness: k, N/m. threshold: de0, m. damping: z, N*s/m.
+    """
+
+    stiffness: object = 0.0
+    threshold: object = 0.0
+    damping: object = 0.0
+    type_code = VISCO_ELASTIC_BUFFER
+
+    def _validate(self) -> None:
+        _check_nonneg("ViscoElasticBuffer", "stiffness", self.stiffness)
+        _check_nonneg("ViscoElasticBuffer", "damping", self.damping)
+        _check_pos("ViscoElasticBuffer", "threshold", self.threshold)
+
+
+@dataclass(frozen=True)
+class Cement(LinkParams):
+    """The "instantaneous cement set" link: a four-zone force profile over the distance ``d``.
+
+    ``d0`` is the rest length, set to the distance at cementing time. With
+    ``d_peak = peak_ratio*d0``, ``d_break = break_ratio*d0``, ``d_free = free_ratio*d0``:
+
+    1. ``d < d0``: repulsive buffer ``f = -compression_stiffness*(d - d0)`` (> 0).
+    2. ``d0 <= d < d_break``: cohesion. ``f = -stiffness*(d - d0)`` up to ``d_peak``, then the
+       attraction falls linearly to zero at ``d_break``.
+    3. ``d_break <= d < d_free``: a small triangular repulsion of slope ``repulsion_stiffness``
+       (peak ``repulsion_stiffness*(d_free - d_break)/2`` in the middle), so separated pieces
+       do not stick again.
+    4. ``d >= d_free``: no force; reaching this zone latches the link as broken for ever.
+
+    Viscosity ``damping`` acts in zones 1 and 2. A broken link gives no force at all (collisions,
+    when enabled, take over). Units: N/m, N*s/m, ratios dimensionless.
+    ``compression_stiffness`` defaults to ``stiffness``; ``repulsion_stiffness`` to
+    ``0.1*stiffness``.
+    """
+
+    stiffness: object = 0.0
+    damping: object = 0.0
+    compression_stiffness: object = None
+    repulsion_stiffness: object = None
+    peak_ratio: object = 1.01
+    break_ratio: object = 1.03
+    free_ratio: object = 1.06
+    type_code = CEMENT
+
+    def _validate(self) -> None:
+        super()._validate()
+        p = np.asarray(self.peak_ratio, dtype=np.float64)
+        b = np.asarray(self.break_ratio, dtype=np.float64)
+        f = np.asarray(self.free_ratio, dtype=np.float64)
+        if np.any(p <= 1.0) or np.any(b <= p) or np.any(f <= b):
+            raise ValueError(
+                "Cement ratios must satisfy 1 < peak_ratio < break_ratio < free_ratio, got "
+                f"peak_ratio={self.peak_ratio!r}, break_ratio={self.break_ratio!r}, "
+                f"free_ratio={self.free_ratio!r}"
+            )
+
+    @property
+    def kc(self):
+        return self.stiffness if self.compression_stiffness is None else self.compression_stiffness
+
+    @property
+    def kr(self):
+        return (
+            0.1 * np.asarray(self.stiffness, dtype=np.float64)
+            if self.repulsion_stiffness is None
+            else self.repulsion_stiffness
+        )
+
+
+def cement_force(d, d0, k, kc, kr, dpeak, dbreak, dfree):
+    """Scalar elastic cement force (N, > 0 repulsive) of an intact link at distance ``d`` (numpy).
+
+    Used by the reference implementation, the energy and the profile plots; the kernels
+    implement the same formulas.
+    """
+    d = np.asarray(d, dtype=np.float64)
+    fpeak = -k * (dpeak - d0)
+    out = np.where(
+        d < d0,
+        -kc * (d - d0),
+        np.where(
+            d < dpeak,
+            -k * (d - d0),
+            np.where(
+                d < dbreak,
+                fpeak * (dbreak - d) / (dbreak - dpeak),
+                np.where(d < dfree, kr * np.minimum(d - dbreak, dfree - d), 0.0),
+            ),
+        ),
+    )
+    return out
+
+
+def cement_energy(d, d0, k, kc, kr, dpeak, dbreak, dfree):
+    """Potential energy (J) of an intact cement link: ``U(d) = -int_{d0}^{d} f``, 0 at ``d0``.
+
+    Beyond ``d_free`` the energy is the constant ``U(d_free)`` (the work needed to break).
+    """
+    d = np.asarray(d, dtype=np.float64)
+    fpeak = k * (dpeak - d0)  # magnitude of the peak attraction
+    u_peak = 0.5 * k * (dpeak - d0) ** 2
+    u_break = u_peak + 0.5 * fpeak * (dbreak - dpeak)
+    mid = 0.5 * (dbreak + dfree)
+    u_mid = u_break - 0.5 * kr * (mid - dbreak) ** 2
+    u_free = u_mid - 0.5 * kr * (dfree - mid) ** 2
+    s = np.clip((d - dpeak) / (dbreak - dpeak), 0.0, 1.0)
+    e = np.where(
+        d < d0,
+        0.5 * kc * (d - d0) ** 2,
+        np.where(
+            d < dpeak,
+            0.5 * k * (d - d0) ** 2,
+            np.where(
+                d < dbreak,
+                u_peak + fpeak * (dbreak - dpeak) * (s - 0.5 * s * s),
+                np.where(
+                    d < mid,
+                    u_break - 0.5 * kr * (d - dbreak) ** 2,
+                    np.where(d < dfree, u_mid - (0.5 * kr * (dfree - mid) ** 2 - 0.5 * kr * (dfree - d) ** 2), u_free),
+                ),
+            ),
+        ),
+    )
+    return e

@@ -1,0 +1,191 @@
+"""Model (static Taichi fields, constant during a run) and State (what changes every step).
+
+Model holds per-mass constants (mass, inverse mass, fixed flag, atom id), the links as a table
+and as a CSR adjacency (each mass lists its incident links in increasing link order, with a copy
+of the parameters per entry for locality), and the scene-wide constants (gravity, medium).
+State holds the three rotating position buffers of position Verlet (X(n-1), X(n), X(n+1)),
+and the per-link state (cement broken latch, break step and position).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import taichi as ti
+
+from . import links as L
+
+
+def real_type(precision: str):
+    if precision == "f32":
+        return ti.f32
+    if precision == "f64":
+        return ti.f64
+    raise ValueError(f"precision must be 'f32' or 'f64', got {precision!r}")
+
+
+def build_csr(n: int, pairs: np.ndarray):
+    """CSR adjacency: for each mass the (other mass, link) entries sorted by link index.
+
+    Returns start (n+1,), nbr (2l,), link (2l,), all int32."""
+    nl = pairs.shape[0]
+    owner = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    other = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    lid = np.concatenate([np.arange(nl), np.arange(nl)])
+    order = np.lexsort((lid, owner))
+    counts = np.bincount(owner, minlength=n)
+    start = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=start[1:])
+    return (start.astype(np.int32), other[order].astype(np.int32), lid[order].astype(np.int32))
+
+
+def _field(fb, dtype, n, vec=0):
+    if vec:
+        f = ti.Vector.field(vec, dtype=dtype)
+    else:
+        f = ti.field(dtype=dtype)
+    fb.dense(ti.i, max(int(n), 1)).place(f)
+    return f
+
+
+class Model:
+    """Static description of a scene on the Taichi device. Built once by ``finalize``.
+
+    Attributes (Taichi fields unless noted): ``mass`` kg, ``mass_inv`` 1/kg (0 for fixed),
+    ``mass_fixed`` (0/1), ``mass_atom``; ``csr_start``, ``entry_nbr``, ``entry_link``,
+    ``entry_type``, ``entry_rest`` m, ``entry_k`` N/m, ``entry_z`` N*s/m; per link ``link_i``,
+    ``link_j`` and the cement thresholds ``link_kc``, ``link_kr``, ``link_dpeak``, ``link_dbreak``,
+    ``link_dfree``. numpy copies of everything are kept in ``.np`` (a dict) and ``.links``
+    (the builder's :class:`~tcement.builder.LinkTable`).
+    """
+
+    def __init__(self, builder, precision: str = "f32"):
+        self.precision = precision
+        self.real = real_type(precision)
+        self.n = builder.mass_count
+        table = builder.link_table()
+        self.links = table
+        self.nl = table.count
+        self.gravity = builder.gravity.copy()
+        self.medium_damping = builder.medium_damping
+        m = builder.masses()
+        fixed = builder.fixed()
+        self.np = {
+            "mass": m,
+            "fixed": fixed,
+            "atom": builder.atom_ids(),
+        }
+        self.types_present = sorted(set(int(t) for t in np.unique(table.type))) if self.nl else []
+        self.has_damping = bool(self.nl and np.any(table.z > 0))
+        self.has_cement = L.CEMENT in self.types_present
+        start, nbr, lid = build_csr(self.n, table.pairs if self.nl else np.zeros((0, 2), np.int64))
+        self.np.update(csr_start=start, entry_nbr=nbr, entry_link=lid)
+
+        fb = ti.FieldsBuilder()
+        R = self.real
+        self.mass = _field(fb, R, self.n)
+        self.mass_inv = _field(fb, R, self.n)
+        self.mass_fixed = _field(fb, ti.i32, self.n)
+        self.mass_atom = _field(fb, ti.i32, self.n)
+        self.csr_start = _field(fb, ti.i32, self.n + 1)
+        ne = 2 * self.nl
+        self.entry_nbr = _field(fb, ti.i32, ne)
+        self.entry_link = _field(fb, ti.i32, ne)
+        self.entry_type = _field(fb, ti.i32, ne)
+        self.entry_rest = _field(fb, R, ne)
+        self.entry_k = _field(fb, R, ne)
+        self.entry_z = _field(fb, R, ne)
+        self.link_i = _field(fb, ti.i32, self.nl)
+        self.link_j = _field(fb, ti.i32, self.nl)
+        nc = self.nl if self.has_cement else 1
+        self.link_kc = _field(fb, R, nc)
+        self.link_kr = _field(fb, R, nc)
+        self.link_dpeak = _field(fb, R, nc)
+        self.link_dbreak = _field(fb, R, nc)
+        self.link_dfree = _field(fb, R, nc)
+        self._tree = fb.finalize()
+
+        def put(f, arr, n):
+            if n:
+                buf = f.to_numpy()
+                buf[:n] = arr
+                f.from_numpy(buf)
+
+        inv = np.where(fixed, 0.0, 1.0 / m)
+        put(self.mass, m, self.n)
+        put(self.mass_inv, inv, self.n)
+        put(self.mass_fixed, fixed.astype(np.int32), self.n)
+        put(self.mass_atom, self.np["atom"].astype(np.int32), self.n)
+        put(self.csr_start, start, self.n + 1)
+        if self.nl:
+            put(self.entry_nbr, nbr, ne)
+            put(self.entry_link, lid, ne)
+            put(self.entry_type, table.type[lid], ne)
+            put(self.entry_rest, table.rest[lid], ne)
+            put(self.entry_k, table.k[lid], ne)
+            put(self.entry_z, table.z[lid], ne)
+            put(self.link_i, table.pairs[:, 0].astype(np.int32), self.nl)
+            put(self.link_j, table.pairs[:, 1].astype(np.int32), self.nl)
+            if self.has_cement:
+                put(self.link_kc, table.kc, self.nl)
+                put(self.link_kr, table.kr, self.nl)
+                put(self.link_dpeak, table.dpeak, self.nl)
+                put(self.link_dbreak, table.dbreak, self.nl)
+                put(self.link_dfree, table.dfree, self.nl)
+
+    def destroy(self) -> None:
+        if self._tree is not None:
+            self._tree.destroy()
+            self._tree = None
+
+
+class State:
+    """Per-step data: three position buffers (m) rotating as X(n-1), X(n), X(n+1), the step
+    counter, and per-link state: ``link_state`` (0 intact, 1 broken), ``link_break_step`` (-1 while
+    intact) and ``link_break_pos`` (m, midpoint of the two masses when it broke)."""
+
+    def __init__(self, model: Model, positions: np.ndarray, velocities: np.ndarray, dt: float):
+        R = model.real
+        fb = ti.FieldsBuilder()
+        self.x = [_field(fb, R, model.n, 3) for _ in range(3)]
+        nl = max(model.nl, 1)
+        self.link_state = _field(fb, ti.i32, nl)
+        self.link_break_step = _field(fb, ti.i32, nl)
+        self.link_break_pos = _field(fb, R, nl, 3)
+        self.blowup = ti.field(ti.i64, shape=())  # smallest step*n + mass that went non-finite
+        self._tree = fb.finalize()
+        self.n = model.n
+        self.cur = 1  # index in self.x of X(n); X(n-1) is cur-1, X(n+1) is cur+1 (mod 3)
+        self.step = 0
+        self.link_break_step.fill(-1)
+        self.blowup[None] = np.iinfo(np.int64).max
+        self.set(positions, positions - velocities * dt)
+
+    @property
+    def x_cur(self):
+        return self.x[self.cur % 3]
+
+    @property
+    def x_prev(self):
+        return self.x[(self.cur - 1) % 3]
+
+    def _read(self, f) -> np.ndarray:
+        return f.to_numpy().astype(np.float64)[: self.n]
+
+    def positions(self) -> np.ndarray:
+        return self._read(self.x_cur)
+
+    def previous_positions(self) -> np.ndarray:
+        return self._read(self.x_prev)
+
+    def set(self, x_now: np.ndarray, x_prev: np.ndarray) -> None:
+        for f, arr in ((self.x_cur, x_now), (self.x_prev, x_prev)):
+            buf = f.to_numpy()
+            buf[: self.n] = arr
+            f.from_numpy(buf)
+
+    def destroy(self) -> None:
+        if self._tree is not None:
+            self._tree.destroy()
+            self._tree = None

@@ -1,0 +1,50 @@
+"""Taichi runtime set-up: one ``ti.init`` per (arch, threads), shared by every model.
+
+Re-initialising Taichi destroys every field, so a change of arch or thread count invalidates
+simulations built before it; :func:`generation` lets them notice.
+"""
+
+from __future__ import annotations
+
+import os
+
+import taichi as ti
+
+_ARCHS = {"cpu": "cpu", "vulkan": "vulkan", "cuda": "cuda", "gpu": "gpu"}
+_current: tuple | None = None
+_generation = 0
+
+
+def generation() -> int:
+    return _generation
+
+
+def current() -> tuple | None:
+    return _current
+
+
+def ensure(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> int:
+    """Initialise Taichi for ``arch`` ("cpu", "vulkan", "cuda") unless already so. Returns the
+    runtime generation number."""
+    global _current, _generation
+    if arch not in _ARCHS:
+        raise ValueError(f"arch must be one of {sorted(_ARCHS)}, got {arch!r}")
+    if threads is not None and (int(threads) != threads or threads < 1):
+        raise ValueError(f"threads must be a positive integer, got {threads!r}")
+    want = (arch, None if threads is None else int(threads), bool(debug))
+    if _current == want:
+        return _generation
+    kwargs = dict(arch=getattr(ti, _ARCHS[arch]), log_level=ti.WARN, debug=debug,
+                  offline_cache=True, random_seed=0)
+    if threads is not None:
+        kwargs["cpu_max_num_threads"] = int(threads)
+    ti.init(**kwargs)
+    got = ti.lang.impl.current_cfg().arch
+    if arch != "gpu" and got != getattr(ti, _ARCHS[arch]):
+        ti.reset()
+        _current = None
+        raise RuntimeError(f"Taichi could not start on arch {arch!r} (fell back to {got}); "
+                           "use arch='cpu' or install the backend's drivers")
+    _current = want
+    _generation += 1
+    return _generation

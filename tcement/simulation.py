@@ -1,0 +1,222 @@
+"""Simulation: the user-facing handle on a finalized scene (model + state + solver).
+
+Everything returned to the user is a float64 numpy copy; SI units throughout.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import links as L
+from . import runtime, stability
+from .model import Model, State
+from .solver import Solver
+
+
+class SimulationBlowUp(RuntimeError):
+    """A position became non-finite or ran away; the message names the step, mass and links."""
+
+
+def link_energies(table, positions: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
+    """Elastic potential energy (J) of every link at ``positions`` (float64 numpy)."""
+    if not table.count:
+        return np.zeros(0)
+    x = positions
+    d = np.linalg.norm(x[table.pairs[:, 0]] - x[table.pairs[:, 1]], axis=1)
+    e = np.zeros(table.count)
+    t = table.type
+    ve = t == L.VISCO_ELASTIC
+    e[ve] = 0.5 * table.k[ve] * (d[ve] - table.rest[ve]) ** 2
+    bu = (t == L.BUFFER) | (t == L.VISCO_ELASTIC_BUFFER)
+    e[bu] = np.where(d[bu] < table.rest[bu], 0.5 * table.k[bu] * (d[bu] - table.rest[bu]) ** 2, 0.0)
+    ce = t == L.CEMENT
+    if np.any(ce):
+        args = (table.rest[ce], table.k[ce], table.kc[ce], table.kr[ce], table.dpeak[ce],
+                table.dbreak[ce], table.dfree[ce])
+        ec = L.cement_energy(d[ce], *args)
+        if state is not None:
+            broken = state[: table.count][ce] != 0
+            # A broken link keeps the energy spent breaking it (its value at d_free), as a constant.
+            ec = np.where(broken, L.cement_energy(table.dfree[ce], *args), ec)
+        e[ce] = ec
+    return e
+
+
+class Simulation:
+    """A finalized scene. Build it with :meth:`tcement.SceneBuilder.finalize`."""
+
+    def __init__(self, model: Model, state: State, solver: Solver, builder, dt: float, arch: str,
+                 threads, report: stability.StabilityReport):
+        self.model = model
+        self.state = state
+        self.solver = solver
+        self.builder = builder
+        self.dt = float(dt)
+        self.arch = arch
+        self.threads = threads
+        self._report = report
+        self._generation = runtime.generation()
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def stability_report(cls, builder) -> stability.StabilityReport:
+        table = builder.link_table()
+        extra_k = np.zeros(builder.mass_count)
+        extra_z = np.full(builder.mass_count, builder.medium_damping)
+        for part in (builder.ground, builder.collisions):
+            if part is not None:
+                k, z = part.stiffness_bound(builder)
+                extra_k += k
+                extra_z += z
+        sk, sz = stability.per_mass_sums(builder.mass_count, table, extra_k, extra_z)
+        return stability.max_stable_dt(builder.masses(), builder.fixed(), sk, sz)
+
+    @classmethod
+    def from_builder(cls, builder, dt, precision="f32", arch="cpu", threads=None, substeps=9,
+                     check_stability=True, env_factory=None):
+        try:
+            dt = float(dt)
+        except (TypeError, ValueError):
+            raise ValueError(f"dt must be a number of seconds, got {dt!r}") from None
+        if not np.isfinite(dt) or dt <= 0:
+            raise ValueError(f"dt must be finite and > 0 s, got {dt!r}")
+        if precision not in ("f32", "f64"):
+            raise ValueError(f"precision must be 'f32' or 'f64', got {precision!r}")
+        if builder.mass_count == 0:
+            raise ValueError("the scene has no masses")
+        report = cls.stability_report(builder)
+        if check_stability and dt > report.dt_max:
+            i = report.mass
+            raise stability.UnstableTimeStep(
+                f"time step {dt:.6g} s exceeds the stability bound {report.dt_max:.6g} s "
+                f"(limiting mass {i}, m={builder.masses()[i]:.6g} kg, sum k={report.sum_k[i]:.6g} N/m, "
+                f"sum z={report.sum_z[i]:.6g} N*s/m; "
+                f"{stability.describe_mass_links(i, builder.link_table())}). "
+                f"Use dt <= {report.dt_max:.6g} s."
+            )
+        runtime.ensure(arch, threads)
+        model = Model(builder, precision)
+        state = State(model, builder.positions(), builder.velocities(), dt)
+        env = None
+        from .environment import make_environment  # noqa: WPS433 (late: optional parts)
+
+        env = make_environment(builder, model, state, dt)
+        solver = Solver(model, state, dt, substeps=substeps, env=env)
+        return cls(model, state, solver, builder, dt, arch, threads, report)
+
+    def _check_alive(self) -> None:
+        if self._generation != runtime.generation():
+            raise RuntimeError(
+                "Taichi was re-initialised (another arch or thread count) after this simulation "
+                "was built; its fields are gone. Build it again."
+            )
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def time(self) -> float:
+        """Simulated time, s."""
+        return self.state.step * self.dt
+
+    @property
+    def steps(self) -> int:
+        return self.state.step
+
+    def step(self, n: int = 1) -> "Simulation":
+        """Advance ``n`` time steps. Raises :class:`SimulationBlowUp` on a non-finite state."""
+        self._check_alive()
+        n = int(n)
+        if n < 0:
+            raise ValueError(f"cannot step a negative number of steps ({n})")
+        self.solver.advance(n)
+        code = int(self.state.blowup[None])
+        if code != np.iinfo(np.int64).max:
+            step, mass = divmod(code, self.model.n)
+            raise SimulationBlowUp(
+                f"simulation blew up at step {step} (t={step * self.dt:.6g} s): mass {mass} "
+                f"left the finite range (|x| > 1e6 m or NaN). Its "
+                f"{stability.describe_mass_links(mass, self.model.links)}. Likely cause: a time step "
+                f"too large for the stiffest link or contact (bound {self._report.dt_max:.4g} s, "
+                f"dt {self.dt:.4g} s) or an unbounded external load."
+            )
+        return self
+
+    # ------------------------------------------------------------------ reading
+    def positions(self) -> np.ndarray:
+        """X(n), (N, 3) float64 copy, m."""
+        self._check_alive()
+        return self.state.positions()
+
+    def previous_positions(self) -> np.ndarray:
+        """X(n-1), (N, 3) float64 copy, m."""
+        self._check_alive()
+        return self.state.previous_positions()
+
+    def velocities(self) -> np.ndarray:
+        """Backward-difference velocity ``(X(n) - X(n-1)) / T``, (N, 3) float64, m/s."""
+        return (self.positions() - self.previous_positions()) / self.dt
+
+    def set_velocities(self, v) -> None:
+        """Set velocities (m/s) by moving X(n-1) = X(n) - v T. Fixed masses stay at rest."""
+        self._check_alive()
+        v = np.asarray(v, dtype=np.float64)
+        if v.shape != (self.model.n, 3) or not np.all(np.isfinite(v)):
+            raise ValueError(f"velocities must be a finite ({self.model.n}, 3) array")
+        v = np.where(self.model.np["fixed"][:, None], 0.0, v)
+        x = self.positions()
+        self.state.set(x, x - v * self.dt)
+
+    def set_positions(self, x, previous=None, keep_velocities: bool = True) -> None:
+        """Move masses to ``x`` (m). ``previous`` sets X(n-1) explicitly; otherwise the current
+        velocities are kept (``keep_velocities``) or zeroed."""
+        x = np.asarray(x, dtype=np.float64)
+        if x.shape != (self.model.n, 3) or not np.all(np.isfinite(x)):
+            raise ValueError(f"positions must be a finite ({self.model.n}, 3) array")
+        if previous is not None:
+            xp = np.asarray(previous, dtype=np.float64)
+            if xp.shape != x.shape or not np.all(np.isfinite(xp)):
+                raise ValueError(f"previous positions must be a finite ({self.model.n}, 3) array")
+        else:
+            v = self.velocities() if keep_velocities else np.zeros_like(x)
+            xp = x - v * self.dt
+        self.state.set(x, xp)
+
+    def link_states(self) -> np.ndarray:
+        """Per-link state (0 intact, 1 broken), int array."""
+        return self.state.link_state.to_numpy()[: self.model.nl]
+
+    def energy(self) -> dict:
+        """Energies in J: ``kinetic`` (backward-difference velocity), ``potential`` (links,
+        gravity, ground and contacts at X(n)) and ``total``; plus the parts of the potential."""
+        x = self.positions()
+        v = (x - self.previous_positions()) / self.dt
+        m = self.model.np["mass"]
+        mobile = ~self.model.np["fixed"]
+        kin = 0.5 * float(np.sum(m[mobile] * np.einsum("ij,ij->i", v[mobile], v[mobile])))
+        links = float(np.sum(link_energies(self.model.links, x, self.link_states())))
+        grav = -float(np.sum(m[mobile] * (x[mobile] @ self.model.gravity)))
+        out = {"kinetic": kin, "links": links, "gravity": grav}
+        env = self.solver.env
+        if env is not None and env.active:
+            out.update(env.energies(x, v))
+        pot = links + grav + sum(v_ for k_, v_ in out.items() if k_ not in ("kinetic", "links", "gravity"))
+        out["potential"] = pot
+        out["total"] = kin + pot
+        return out
+
+    def max_stable_dt(self) -> float:
+        """The stability bound on T (s) of DESIGN.md section 2 for this scene."""
+        return self._report.dt_max
+
+    @property
+    def mass_count(self) -> int:
+        return self.model.n
+
+    @property
+    def link_count(self) -> int:
+        return self.model.nl
+
+    def close(self) -> None:
+        """Free the Taichi fields of this simulation."""
+        if self._generation == runtime.generation():
+            self.state.destroy()
+            self.model.destroy()

@@ -1,0 +1,200 @@
+"""Solver: advances a State by the paper's position Verlet, ``X(n+1) = 2X(n) - X(n-1) + T^2 F/m``.
+
+Forces are gathered, never scattered: each mass walks its CSR list of incident links in a fixed
+order and evaluates every link itself from its neighbours' positions (each link is evaluated
+from both ends; both see the same ``|X1 - X2|`` bit for bit, so latched cement states are decided
+identically). No float atomics, so results are bit-identical run to run and across thread
+counts. Several steps are fused in one kernel launch (a static unroll over three rotating
+position buffers). Link types absent from the model are compiled out.
+"""
+
+
+import numpy as np
+import taichi as ti
+
+from . import links as L
+from .model import Model, State
+
+POSITION_LIMIT = 1.0e6  # m: a mass further than this from the origin counts as a blow-up
+
+
+class Solver:
+    """Compiles the step kernels of one model. ``fused`` (a multiple of 3) steps per launch."""
+
+    def __init__(self, model: Model, state: State, dt: float, substeps: int = 9, env=None):
+        self.model = model
+        self.state = state
+        self.dt = float(dt)
+        self.fused = max(3, 3 * int(round(max(int(substeps), 3) / 3)))
+        self.env = env
+        self._build()
+
+    # ------------------------------------------------------------------ kernels
+    def _build(self) -> None:
+        M, S = self.model, self.state
+        R = M.real
+        n = M.n
+        T = self.dt
+        T2 = T * T
+        inv_T = 1.0 / T
+        gx, gy, gz = (float(v) for v in M.gravity)
+        med = float(M.medium_damping)
+        has_med = med > 0.0
+        types = set(M.types_present)
+        single_type = len(types) == 1
+        single_code = min(types) if types else 0
+        has_ve = L.VISCO_ELASTIC in types
+        has_buf = L.BUFFER in types
+        has_veb = L.VISCO_ELASTIC_BUFFER in types
+        has_cem = L.CEMENT in types
+        has_damp = M.has_damping
+        has_links = M.nl > 0
+        lim2 = POSITION_LIMIT ** 2
+        # Float constants live in a field of the model's precision: a Python float literal in a
+        # kernel would be rounded to Taichi's default f32.
+        fb = ti.FieldsBuilder()
+        consts = ti.field(R)
+        fb.dense(ti.i, 8).place(consts)
+        self._tree = fb.finalize()
+        consts.from_numpy(np.array([T, T2, inv_T, gx, gy, gz, med, 0.0]))
+        self.consts = consts
+        env = self.env
+        has_env = env is not None and env.active
+
+        mass_inv, mass_fixed = M.mass_inv, M.mass_fixed
+        start, e_nbr, e_link, e_type = M.csr_start, M.entry_nbr, M.entry_link, M.entry_type
+        e_rest, e_k, e_z = M.entry_rest, M.entry_k, M.entry_z
+        c_kc, c_kr, c_dpeak, c_dbreak, c_dfree = (M.link_kc, M.link_kr, M.link_dpeak,
+                                                   M.link_dbreak, M.link_dfree)
+        lstate, lstep, lpos = S.link_state, S.link_break_step, S.link_break_pos
+        blowup = S.blowup
+
+        @ti.func
+        def link_scalar(e, t, d, dp, xi, xj, step, inv_T):
+            """Scalar force (> 0 repulsive) of CSR entry e at distance d (d(n-1) = dp)."""
+            fs = ti.cast(0.0, R)
+            if ti.static(has_ve):
+                if t == L.VISCO_ELASTIC:
+                    fs = -e_k[e] * (d - e_rest[e])
+                    if ti.static(has_damp):
+                        fs -= e_z[e] * (d - dp) * inv_T
+            if ti.static(has_buf):
+                if t == L.BUFFER:
+                    if d < e_rest[e]:
+                        fs = -e_k[e] * (d - e_rest[e])
+            if ti.static(has_veb):
+                if t == L.VISCO_ELASTIC_BUFFER:
+                    if d < e_rest[e]:
+                        fs = -e_k[e] * (d - e_rest[e])
+                        if ti.static(has_damp):
+                            fs -= e_z[e] * (d - dp) * inv_T
+            if ti.static(has_cem):
+                if t == L.CEMENT:
+                    l = e_link[e]
+                    if lstate[l] == 0:
+                        d0 = e_rest[e]
+                        if d >= c_dfree[l]:
+                            # Zone 4 reached: latch for ever (both ends write the same values).
+                            lstate[l] = 1
+                            lstep[l] = step
+                            lpos[l] = 0.5 * (xi + xj)
+                        elif d >= c_dbreak[l]:
+                            fs = c_kr[l] * ti.min(d - c_dbreak[l], c_dfree[l] - d)
+                        else:
+                            if d < d0:
+                                fs = -c_kc[l] * (d - d0)
+                            elif d < c_dpeak[l]:
+                                fs = -e_k[e] * (d - d0)
+                            else:
+                                fs = -e_k[e] * (c_dpeak[l] - d0) * (c_dbreak[l] - d) / (
+                                    c_dbreak[l] - c_dpeak[l])
+                            if ti.static(has_damp):
+                                fs -= e_z[e] * (d - dp) * inv_T
+            return fs
+
+        @ti.func
+        def substep(xp: ti.template(), x: ti.template(), xn: ti.template(), step: ti.i32):
+            for i in range(n):
+                cT2, cinvT = consts[1], consts[2]
+                g_vec = ti.Vector([consts[3], consts[4], consts[5]])
+                cmed = consts[6]
+                xi = x[i]
+                if mass_fixed[i] != 0:
+                    xn[i] = xi
+                else:
+                    xpi = xp[i]
+                    f = ti.Vector([0.0, 0.0, 0.0], dt=R)
+                    if ti.static(has_links):
+                        for e in range(start[i], start[i + 1]):
+                            j = e_nbr[e]
+                            xj = x[j]
+                            dx = xi - xj
+                            d = ti.sqrt(dx.dot(dx))
+                            dp = ti.cast(0.0, R)
+                            if ti.static(has_damp):
+                                if e_z[e] != 0.0:
+                                    dpx = xpi - xp[j]
+                                    dp = ti.sqrt(dpx.dot(dpx))
+                            t = single_code
+                            if ti.static(not single_type):
+                                t = e_type[e]
+                            fs = link_scalar(e, t, d, dp, xi, xj, step, cinvT)
+                            if d > 0.0:
+                                f += (fs / d) * dx
+                    if ti.static(has_env):
+                        f += env.force(i, xi, xpi, x, xp, f)
+                    acc = f * mass_inv[i] + g_vec
+                    if ti.static(has_med):
+                        acc -= (cmed * cinvT * mass_inv[i]) * (xi - xpi)
+                    xnew = 2.0 * xi - xpi + cT2 * acc
+                    if ti.static(has_env):
+                        xnew = env.correct(i, xi, xpi, xnew, f)
+                    xn[i] = xnew
+                    if not (xnew.dot(xnew) < lim2):
+                        ti.atomic_min(blowup[None], ti.cast(step, ti.i64) * n + i)
+
+        fused = self.fused
+
+        @ti.kernel
+        def advance_fused(xa: ti.template(), xb: ti.template(), xc: ti.template(), step0: ti.i32):
+            for s in ti.static(range(fused)):
+                if ti.static(s % 3 == 0):
+                    substep(xa, xb, xc, step0 + s)
+                if ti.static(s % 3 == 1):
+                    substep(xb, xc, xa, step0 + s)
+                if ti.static(s % 3 == 2):
+                    substep(xc, xa, xb, step0 + s)
+
+        @ti.kernel
+        def advance_one(xp: ti.template(), x: ti.template(), xn: ti.template(), step0: ti.i32):
+            substep(xp, x, xn, step0)
+
+        self._advance_fused = advance_fused
+        self._advance_one = advance_one
+
+    # ------------------------------------------------------------------ stepping
+    def pre_step_hook(self, nsteps: int) -> None:
+        """Called before each launch (e.g. to rebuild a collision grid)."""
+        if self.env is not None and self.env.active:
+            self.env.before_launch(self.state, nsteps)
+
+    def advance(self, nsteps: int) -> None:
+        """Advance ``nsteps`` steps. Positions stay on the device."""
+        S = self.state
+        done = 0
+        while done < nsteps:
+            left = nsteps - done
+            xp, x, xn = S.x[(S.cur - 1) % 3], S.x[S.cur % 3], S.x[(S.cur + 1) % 3]
+            if left >= self.fused and (self.env is None or self.env.fuse_ok(self.fused)):
+                self.pre_step_hook(self.fused)
+                self._advance_fused(xp, x, xn, S.step)
+                k = self.fused
+            else:
+                self.pre_step_hook(1)
+                self._advance_one(xp, x, xn, S.step)
+                k = 1
+            S.cur = (S.cur + k) % 3
+            S.step += k
+            done += k
+            if S.blowup[None] != np.iinfo(np.int64).max:
+                return
