@@ -33,7 +33,7 @@ demo: $(STAMP) vulkan
 	$(PY) -m tcement.demo
 
 test: $(STAMP) vulkan
-	$(PY) -m pytest -q -n 2 --dist loadfile
+	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -n 2 --dist loadfile
 
 bench: $(STAMP)
 	$(PY) -m tcement.bench

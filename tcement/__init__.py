@@ -6,3 +6,6 @@ from .links import Buffer, Cement, ViscoElastic, ViscoElasticBuffer  # noqa: F40
 from .builder import SceneBuilder  # noqa: F401
 from .simulation import Simulation, SimulationBlowUp  # noqa: F401
 from .stability import UnstableTimeStep  # noqa: F401
+from .cement import Region  # noqa: F401
+from .environment import DryFriction  # noqa: F401
+from . import atoms  # noqa: F401

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import links as L
+from .links import ViscoElastic as ViscoElasticLink
 
 
 @dataclass
@@ -49,6 +50,31 @@ def _as_vec3(value, what: str) -> np.ndarray:
     return arr
 
 
+def rotation_matrix(rotation) -> np.ndarray:
+    """3x3 rotation from None (identity), a 3x3 proper rotation matrix, or a rotation vector
+    (axis * angle, rad)."""
+    if rotation is None:
+        return np.eye(3)
+    try:
+        r = np.asarray(rotation, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"rotation must be a 3x3 matrix or a rotation vector, got {rotation!r}") from None
+    if not np.all(np.isfinite(r)):
+        raise ValueError(f"rotation must be finite, got {rotation!r}")
+    if r.shape == (3,):
+        th = float(np.linalg.norm(r))
+        if th == 0:
+            return np.eye(3)
+        k = r / th
+        K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+        return np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * (K @ K)
+    if r.shape == (3, 3):
+        if not np.allclose(r @ r.T, np.eye(3), atol=1e-8) or np.linalg.det(r) < 0:
+            raise ValueError("rotation matrix must be proper (R R^T = I, det R = +1)")
+        return r
+    raise ValueError(f"rotation must be a 3x3 matrix or a rotation vector, got shape {r.shape}")
+
+
 def _broadcast(value, n: int, what: str) -> np.ndarray:
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim == 0:
@@ -83,9 +109,13 @@ class SceneBuilder:
         # Scene parts added by the environment/contacts modules (None when absent).
         self.ground = None
         self.collisions = None
-        self.fastened: list[np.ndarray] = []
+        self.fastened: list[tuple] = []  # (mass ids, stiffness or None, damping)
         self.hidden_masses: list[np.ndarray] = []
         self.atom_names: dict[int, str] = {}
+        self.environment_atoms: set[int] = set()  # ground, pendulum: not part of any fragment
+        self._component: dict[int, int] = {}  # atom id -> component id (recursive construction)
+        self._radius: dict[int, float] = {}  # mass id -> contact radius (m), overrides the default
+        self.pendulum = None  # (pivot, bob) mass ids
 
     # ------------------------------------------------------------------ masses
     @property
@@ -166,6 +196,198 @@ class SceneBuilder:
         self._atom.append(at)
         self._n += n
         return ids
+
+    # ------------------------------------------------------------------ atoms
+    def add_atom(self, atom, position=(0.0, 0.0, 0.0), rotation=None, velocity=(0.0, 0.0, 0.0),
+                 fixed=False) -> int:
+        """Place an :class:`tcement.atoms.Atom`: its local coordinates are rotated (3x3 matrix,
+        or a rotation vector axis*angle in rad), then ``position`` (m) is added. ``velocity`` m/s
+        for every mass; ``fixed`` True fixes the whole atom (e.g. an invisible ceiling block).
+        Returns the new atom id."""
+        R = rotation_matrix(rotation)
+        v = _as_vec3(velocity, "velocity")
+        vel = np.repeat(v[None, :], atom.n_masses, axis=0)
+        fx = np.full(atom.n_masses, bool(fixed))
+        ids, _ = atom.add_to(self, rotation=R, position=_as_vec3(position, "position"), fixed=fx,
+                             velocities=vel)
+        return int(self.atom_ids()[ids[0]])
+
+    def atom_masses(self, atom_id: int) -> np.ndarray:
+        """Mass indices of one atom."""
+        return np.nonzero(self.atom_ids() == int(atom_id))[0]
+
+    def atoms(self) -> np.ndarray:
+        """Sorted ids of all atoms that hold masses."""
+        return np.unique(self.atom_ids())
+
+    def component_ids(self) -> np.ndarray:
+        """Component id per mass (recursive construction); by default the atom id."""
+        at = self.atom_ids()
+        if not self._component:
+            return at.copy()
+        lut = np.arange(self._next_atom)
+        for a, c in self._component.items():
+            lut[a] = c
+        return lut[at]
+
+    def set_component(self, atom_ids, component: int) -> None:
+        """Group atoms into one component (a cemented assembly used as a building block)."""
+        for a in np.asarray(atom_ids, dtype=np.int64).reshape(-1):
+            self._component[int(a)] = int(component)
+
+    def add_assembly(self, other: "SceneBuilder", position=(0.0, 0.0, 0.0), rotation=None,
+                     velocity=(0.0, 0.0, 0.0)) -> list[int]:
+        """Copy another builder's masses and links (its atoms and inner cement) into this one,
+        rotated then translated, as one component. Returns the new atom ids (a list); cement
+        between components is added later with ``cement(..., between="components")``."""
+        R = rotation_matrix(rotation)
+        pos = other.positions() @ R.T + _as_vec3(position, "position")
+        vel = other.velocities() @ R.T + _as_vec3(velocity, "velocity")
+        old_atoms = other.atom_ids()
+        uniq = np.unique(old_atoms)
+        remap = {int(a): self.new_atom_id(other.atom_names.get(int(a), "")) for a in uniq}
+        new_atoms = np.array([remap[int(a)] for a in old_atoms], dtype=np.int64)
+        base = self._n
+        self.add_masses(pos, other.masses(), fixed=other.fixed(), velocities=vel, atom=new_atoms)
+        t = other.link_table()
+        if t.count:
+            for key in self._links:
+                arr = getattr(t, key)
+                self._links[key].append(arr + base if key == "pairs" else arr.copy())
+            self._nl += t.count
+        comp = min(remap.values())
+        self.set_component(list(remap.values()), comp)
+        return sorted(remap.values())
+
+    def cement(self, params, contact_distance: float, atoms=None, atom_pairs=None, regions=(),
+               level: int = 1, between: str = "atoms") -> np.ndarray:
+        """The instantaneous cement set at the builder's positions: a cement link (rest length =
+        current distance) between every pair of masses of different atoms within
+        ``contact_distance`` (m). ``atoms``: only these atoms; ``atom_pairs``: only these pairs
+        of atoms; ``regions``: list of (tc.Region, tc.Cement) overrides to weaken or reinforce;
+        ``level``: recorded on each link (inner 1, outer 2, ...); ``between="components"`` cements
+        across components only (recursive construction). Returns the new link ids."""
+        from .cement import add_cement
+
+        return add_cement(self, params, contact_distance, atoms=atoms, atom_pairs=atom_pairs,
+                          regions=regions, level=level, between=between)
+
+    # ------------------------------------------------------------------ environment
+    def set_radius(self, ids, radius: float) -> None:
+        """Contact radius (m) of chosen masses (default: the collisions' radius)."""
+        r = float(radius)
+        if not np.isfinite(r) or r <= 0:
+            raise ValueError(f"radius must be finite and > 0 m, got {radius!r}")
+        for i in np.asarray(ids, dtype=np.int64).reshape(-1):
+            if not 0 <= i < self._n:
+                raise ValueError(f"set_radius: mass {int(i)} does not exist")
+            self._radius[int(i)] = r
+
+    def radii(self, default: float) -> np.ndarray:
+        """Contact radius per mass (m)."""
+        r = np.full(self._n, float(default))
+        for i, v in self._radius.items():
+            r[i] = v
+        return r
+
+    def add_ground(self, height: float = 0.0, stiffness: float = 1e4, damping: float = 1.0,
+                   friction=None, radius: float | None = None) -> int:
+        """The ground: one fixed mass underneath, acting on every mobile mass through a
+        visco-elastic bumper on its height (N/m, N*s/m; active while the mass is below
+        ``height + radius``) and, with ``friction=tc.DryFriction(...)``, dry friction.
+        ``radius`` (m): default each mass's contact radius (0 without collisions).
+        Returns the ground mass index."""
+        from .environment import Ground
+
+        if self.ground is not None:
+            raise ValueError("the scene already has a ground")
+        g = Ground(height=height, stiffness=stiffness, damping=damping, friction=friction, radius=radius)
+        pos = self.positions()
+        cx, cy = (pos[:, :2].mean(0) if len(pos) else np.zeros(2))
+        aid = self.new_atom_id("ground")
+        self.environment_atoms.add(aid)
+        gid = self.add_mass((cx, cy, float(height) - 1.0), mass=1.0, fixed=True, atom=aid)
+        self.hidden_masses.append(np.array([gid]))
+        g.mass_id = gid
+        self.ground = g
+        return gid
+
+    def fasten(self, mass_ids, stiffness: float | None = None, damping: float = 0.0) -> None:
+        """Fasten masses to the ground (foundations). ``stiffness=None``: held fixed; else a
+        visco-elastic link (N/m, N*s/m) from each mass to its current position on the ground."""
+        ids = np.asarray(mass_ids, dtype=np.int64).reshape(-1)
+        if ids.size and (ids.min() < 0 or ids.max() >= self._n):
+            raise ValueError(f"fasten: mass ids must be in 0..{self._n - 1}")
+        if stiffness is None:
+            fx = self.fixed()
+            fx[ids] = True
+            self._fixed = [fx]
+            vel = self.velocities()
+            vel[ids] = 0.0
+            self._vel = [vel]
+        else:
+            k = float(stiffness)
+            z = float(damping)
+            if not (np.isfinite(k) and k > 0 and np.isfinite(z) and z >= 0):
+                raise ValueError(f"fasten: stiffness must be > 0 and damping >= 0, got {stiffness!r}, {damping!r}")
+        self.fastened.append((ids, stiffness, damping))
+
+    def add_pendulum(self, pivot, bob_mass: float, length: float, angle: float, plane="xz",
+                     rod_stiffness: float | None = None, rod_damping: float = 0.0,
+                     bob_radius: float | None = None) -> int:
+        """The destroyer: a fixed pivot, a heavy bob (kg) at ``length`` (m) below it, turned by
+        ``angle`` (rad) in the vertical ``plane`` ("xz", "yz", or a horizontal 3-vector giving
+        the swing direction; positive angles lift the bob towards -direction so that it swings
+        towards +direction), held by a stiff visco-elastic rod. Returns the bob's mass index."""
+        piv = _as_vec3(pivot, "pivot")
+        m = float(bob_mass)
+        Lr = float(length)
+        if not (np.isfinite(m) and m > 0):
+            raise ValueError(f"bob_mass must be > 0 kg, got {bob_mass!r}")
+        if not (np.isfinite(Lr) and Lr > 0):
+            raise ValueError(f"length must be > 0 m, got {length!r}")
+        a = float(angle)
+        if not np.isfinite(a) or abs(a) >= np.pi:
+            raise ValueError(f"angle must be in (-pi, pi) rad, got {angle!r}")
+        if isinstance(plane, str):
+            if plane not in ("xz", "yz"):
+                raise ValueError(f"plane must be 'xz', 'yz' or a horizontal vector, got {plane!r}")
+            e = np.array([1.0, 0.0, 0.0]) if plane == "xz" else np.array([0.0, 1.0, 0.0])
+        else:
+            e = _as_vec3(plane, "plane")
+            e[2] = 0.0
+            if np.linalg.norm(e) == 0:
+                raise ValueError("plane vector must have a horizontal component")
+            e = e / np.linalg.norm(e)
+        up = np.array([0.0, 0.0, 1.0])
+        bob_pos = piv + Lr * (-np.sin(a) * e - np.cos(a) * up)
+        aid = self.new_atom_id("pendulum")
+        self.environment_atoms.add(aid)
+        p = self.add_mass(piv, mass=1.0, fixed=True, atom=aid)
+        bid = self.new_atom_id("pendulum bob")
+        self.environment_atoms.add(bid)
+        bob = self.add_mass(bob_pos, mass=m, atom=bid)
+        g = float(np.linalg.norm(self.gravity)) or 9.81
+        # Rod: stretch under the bob's weight at the bottom of a full swing (<= 5 m g) kept ~1e-4 L.
+        k = 5.0 * m * g / (1e-4 * Lr) if rod_stiffness is None else float(rod_stiffness)
+        self.add_link(p, bob, ViscoElasticLink(stiffness=k, damping=rod_damping))
+        if bob_radius is not None:
+            self.set_radius([bob], bob_radius)
+        self.pendulum = (p, bob)
+        return bob
+
+    def enable_collisions(self, params, radius: float | None = None, skin: float | None = None,
+                          cell_capacity: int = 32, broad_phase: str = "grid") -> None:
+        """Contacts between all masses of different atoms through a visco-elastic buffer.
+        Two masses touch when closer than the sum of their contact radii; ``radius`` (m) is the
+        default radius (half ``params.threshold`` if None). ``skin`` (m): grid rebuild margin.
+        Intact cement pairs are skipped (their cement already repels)."""
+        from .environment import Collisions
+
+        if not isinstance(params, (L.ViscoElasticBuffer, L.Buffer)):
+            raise ValueError("enable_collisions takes tc.ViscoElasticBuffer(...) or tc.Buffer(...)")
+        self.collisions = Collisions(params=params, radius=radius, skin=skin, cell_capacity=cell_capacity,
+                                     broad_phase=broad_phase)
 
     # ------------------------------------------------------------------ views
     def positions(self) -> np.ndarray:
@@ -270,6 +492,12 @@ class SceneBuilder:
         ids = np.arange(self._nl, self._nl + nl, dtype=np.int64)
         self._nl += nl
         return ids
+
+    def max_stable_dt(self) -> float:
+        """The stability bound on the time step (s) for the scene as built so far."""
+        from .simulation import Simulation
+
+        return Simulation.stability_report(self).dt_max
 
     # ------------------------------------------------------------------ finalize
     def finalize(self, dt: float, precision: str = "f32", arch: str = "cpu", threads: int | None = None,

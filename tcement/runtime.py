@@ -38,6 +38,10 @@ def ensure(arch: str = "cpu", threads: int | None = None, debug: bool = False) -
                   offline_cache=True, random_seed=0)
     if threads is not None:
         kwargs["cpu_max_num_threads"] = int(threads)
+    # Taichi's advanced IR optimisations cost 5-10x compile time on our fused, unrolled step
+    # kernels and measured no faster here (bench core, 2 threads); opt back in with
+    # TCEMENT_TI_ADVANCED_OPT=1.
+    kwargs["advanced_optimization"] = os.environ.get("TCEMENT_TI_ADVANCED_OPT", "") == "1"
     ti.init(**kwargs)
     got = ti.lang.impl.current_cfg().arch
     if arch != "gpu" and got != getattr(ti, _ARCHS[arch]):

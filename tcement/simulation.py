@@ -68,6 +68,10 @@ class Simulation:
                 k, z = part.stiffness_bound(builder)
                 extra_k += k
                 extra_z += z
+        for ids, k, z in builder.fastened:
+            if k is not None:
+                extra_k[ids] += k
+                extra_z[ids] += z
         sk, sz = stability.per_mass_sums(builder.mass_count, table, extra_k, extra_z)
         return stability.max_stable_dt(builder.masses(), builder.fixed(), sk, sz)
 
@@ -97,11 +101,7 @@ class Simulation:
         runtime.ensure(arch, threads)
         model = Model(builder, precision)
         state = State(model, builder.positions(), builder.velocities(), dt)
-        env = None
-        from .environment import make_environment  # noqa: WPS433 (late: optional parts)
-
-        env = make_environment(builder, model, state, dt)
-        solver = Solver(model, state, dt, substeps=substeps, env=env)
+        solver = Solver(model, state, dt, substeps=substeps, builder=builder)
         return cls(model, state, solver, builder, dt, arch, threads, report)
 
     def _check_alive(self) -> None:
@@ -128,6 +128,13 @@ class Simulation:
         if n < 0:
             raise ValueError(f"cannot step a negative number of steps ({n})")
         self.solver.advance(n)
+        env = self.solver.env
+        if env is not None and env.has_contacts and env.flags[2] != 0:
+            from .environment import MAX_CONTACTS
+
+            raise SimulationBlowUp(
+                f"a mass had more than {MAX_CONTACTS} simultaneous contacts near step {self.state.step}: "
+                "the contact radius is too large for the scene's spacing (masses piled on each other)")
         code = int(self.state.blowup[None])
         if code != np.iinfo(np.int64).max:
             step, mass = divmod(code, self.model.n)
@@ -203,6 +210,116 @@ class Simulation:
         out["total"] = kin + pot
         return out
 
+    # ------------------------------------------------------------------ cement & fracture
+    def cement(self, params, contact_distance: float, atoms=None, atom_pairs=None, regions=(),
+               level: int = 1, between: str = "atoms") -> np.ndarray:
+        """The instantaneous cement set on the running simulation, between two steps, at the
+        current (settled) positions: same arguments as :meth:`SceneBuilder.cement`. The state
+        (X(n), X(n-1), step, link states) carries over bit for bit. Returns the new link ids."""
+        from .cement import add_cement
+
+        self._check_alive()
+        b = self.builder
+        x, xp = self.positions(), self.previous_positions()
+        nl_old = self.model.nl
+        saved = {k: list(v) for k, v in b._links.items()}
+        saved_nl = b._nl
+        b._pos = [x.copy()]
+        b._vel = [(x - xp) / self.dt]
+        new = add_cement(b, params, contact_distance, positions=x, atoms=atoms, atom_pairs=atom_pairs,
+                         regions=regions, level=level, between=between)
+        report = self.stability_report(b)
+        if self.dt > report.dt_max:
+            b._links, b._nl = saved, saved_nl
+            raise stability.UnstableTimeStep(
+                f"cementing would make the time step {self.dt:.6g} s unstable (bound "
+                f"{report.dt_max:.6g} s at mass {report.mass}); use softer cement or a smaller dt")
+        ls = self.state.link_state.to_numpy()[:nl_old]
+        lstep = self.state.link_break_step.to_numpy()[:nl_old]
+        lpos = self.state.link_break_pos.to_numpy()[:nl_old]
+        step, blow = self.state.step, int(self.state.blowup[None])
+        substeps = self.solver.fused
+        if self.solver.env is not None:
+            self.solver.env.destroy()
+        self.solver._tree.destroy()
+        self.state.destroy()
+        self.model.destroy()
+        self.model = Model(b, self.model.precision)
+        self.state = State(self.model, x, np.zeros_like(x), self.dt)
+        self.state.set(x, xp)
+        self.state.step = step
+        self.state.blowup[None] = blow
+        for f, arr in ((self.state.link_state, ls), (self.state.link_break_step, lstep),
+                       (self.state.link_break_pos, lpos)):
+            if nl_old:
+                buf = f.to_numpy()
+                buf[:nl_old] = arr
+                f.from_numpy(buf)
+        self.solver = Solver(self.model, self.state, self.dt, substeps=substeps, builder=b)
+        self._report = report
+        return new
+
+    def cement_mask(self) -> np.ndarray:
+        """Boolean mask of the cement links among all links."""
+        return self.model.links.type == L.CEMENT
+
+    def broken_links(self) -> int:
+        """Number of cement links broken so far (latched, never to cohere again)."""
+        return int(np.count_nonzero(self.link_states()[self.cement_mask()]))
+
+    def support_atoms(self) -> set:
+        """Atoms left out of fragments: environment parts and atoms whose masses are all fixed."""
+        atom = self.model.np["atom"]
+        fixed = self.model.np["fixed"]
+        out = set(self.builder.environment_atoms)
+        mobile_atoms = set(np.unique(atom[~fixed]).tolist())
+        out |= set(np.unique(atom).tolist()) - mobile_atoms
+        return out
+
+    def fragments(self) -> list:
+        """Fragments: lists of atom ids connected by intact cement (supports excluded)."""
+        from .cement import fragments
+
+        cem = self.cement_mask()
+        intact = self.link_states()[cem] == 0
+        return fragments(self.model.np["atom"], self.model.links.pairs[cem], intact, self.support_atoms())
+
+    def attached_to_supports(self) -> list:
+        """Atom ids connected (over intact cement) to a fixed support such as the ceiling."""
+        from .cement import connected_components
+
+        atom = self.model.np["atom"]
+        cem = self.cement_mask()
+        intact = self.link_states()[cem] == 0
+        pairs = atom[self.model.links.pairs[cem][intact]]
+        n = int(atom.max()) + 1
+        lab = connected_components(n, pairs)
+        env = set(self.builder.environment_atoms)
+        sup = self.support_atoms() - env
+        roots = {int(lab[a]) for a in sup}
+        return sorted(int(a) for a in np.unique(atom) if int(lab[a]) in roots and a not in sup and a not in env)
+
+    def break_log(self) -> list:
+        """Every cement break so far: dicts with step, t (s), link, mass_i, mass_j, level,
+        x, y, z (m, midpoint of the two masses when the link reached zone 4), sorted by step."""
+        nl = self.model.nl
+        step = self.state.link_break_step.to_numpy()[:nl]
+        pos = self.state.link_break_pos.to_numpy()[:nl].astype(np.float64)
+        sel = np.nonzero(step >= 0)[0]
+        sel = sel[np.lexsort((sel, step[sel]))]
+        t = self.model.links
+        return [{"step": int(step[l]), "t": float(step[l]) * self.dt, "link": int(l),
+                 "mass_i": int(t.pairs[l, 0]), "mass_j": int(t.pairs[l, 1]), "level": int(t.level[l]),
+                 "x": float(pos[l, 0]), "y": float(pos[l, 1]), "z": float(pos[l, 2])} for l in sel]
+
+    def stats(self) -> dict:
+        """Solver counters: grid rebuilds, skin violations, grid growths."""
+        env = self.solver.env
+        if env is None or not env.has_contacts:
+            return {"grid_rebuilds": 0, "skin_violations": 0, "grid_growths": 0}
+        return {"grid_rebuilds": env.rebuilds, "skin_violations": env.skin_violations,
+                "grid_growths": env.grid_growths}
+
     def max_stable_dt(self) -> float:
         """The stability bound on T (s) of DESIGN.md section 2 for this scene."""
         return self._report.dt_max
@@ -218,5 +335,8 @@ class Simulation:
     def close(self) -> None:
         """Free the Taichi fields of this simulation."""
         if self._generation == runtime.generation():
+            if self.solver.env is not None:
+                self.solver.env.destroy()
+            self.solver._tree.destroy()
             self.state.destroy()
             self.model.destroy()

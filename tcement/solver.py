@@ -21,12 +21,28 @@ POSITION_LIMIT = 1.0e6  # m: a mass further than this from the origin counts as 
 class Solver:
     """Compiles the step kernels of one model. ``fused`` (a multiple of 3) steps per launch."""
 
-    def __init__(self, model: Model, state: State, dt: float, substeps: int = 9, env=None):
+    def __init__(self, model: Model, state: State, dt: float, substeps: int = 9, builder=None):
+        from .environment import make_environment
+
         self.model = model
         self.state = state
         self.dt = float(dt)
         self.fused = max(3, 3 * int(round(max(int(substeps), 3) / 3)))
-        self.env = env
+        self.builder = builder
+        self.env = make_environment(builder, model, state, dt) if builder is not None else None
+        self._build()
+
+    def _grow_grid(self) -> None:
+        """A grid cell overflowed: double the cell capacity and recompile (no contact lost: the
+        overflow is caught right after binning, before any force is computed)."""
+        from .environment import make_environment
+
+        cap = self.env.capacity * 2
+        grown = self.env.grid_growths + 1
+        self.env.destroy()
+        self.env = make_environment(self.builder, self.model, self.state, self.dt, capacity=cap)
+        self.env.grid_growths = grown
+        self._tree.destroy()
         self._build()
 
     # ------------------------------------------------------------------ kernels
@@ -60,6 +76,9 @@ class Solver:
         self.consts = consts
         env = self.env
         has_env = env is not None and env.active
+        env_force = env_finish = None
+        if has_env:
+            env_force, env_finish = env.make_funcs(M, S)
 
         mass_inv, mass_fixed = M.mass_inv, M.mass_fixed
         start, e_nbr, e_link, e_type = M.csr_start, M.entry_nbr, M.entry_link, M.entry_type
@@ -141,14 +160,17 @@ class Solver:
                             fs = link_scalar(e, t, d, dp, xi, xj, step, cinvT)
                             if d > 0.0:
                                 f += (fs / d) * dx
+                    fn = ti.cast(0.0, R)
                     if ti.static(has_env):
-                        f += env.force(i, xi, xpi, x, xp, f)
+                        fe = env_force(i, xi, xpi, x, xp)
+                        f += ti.Vector([fe[0], fe[1], fe[2]])
+                        fn = fe[3]
                     acc = f * mass_inv[i] + g_vec
                     if ti.static(has_med):
                         acc -= (cmed * cinvT * mass_inv[i]) * (xi - xpi)
                     xnew = 2.0 * xi - xpi + cT2 * acc
                     if ti.static(has_env):
-                        xnew = env.correct(i, xi, xpi, xnew, f)
+                        xnew = env_finish(i, xi, xnew, fn, cT2)
                     xn[i] = xnew
                     if not (xnew.dot(xnew) < lim2):
                         ti.atomic_min(blowup[None], ti.cast(step, ti.i64) * n + i)
@@ -174,9 +196,10 @@ class Solver:
 
     # ------------------------------------------------------------------ stepping
     def pre_step_hook(self, nsteps: int) -> None:
-        """Called before each launch (e.g. to rebuild a collision grid)."""
+        """Called before each launch: rebuilds the collision grid when needed."""
         if self.env is not None and self.env.active:
-            self.env.before_launch(self.state, nsteps)
+            while not self.env.before_launch(self.state, nsteps):
+                self._grow_grid()
 
     def advance(self, nsteps: int) -> None:
         """Advance ``nsteps`` steps. Positions stay on the device."""
@@ -185,7 +208,7 @@ class Solver:
         while done < nsteps:
             left = nsteps - done
             xp, x, xn = S.x[(S.cur - 1) % 3], S.x[S.cur % 3], S.x[(S.cur + 1) % 3]
-            if left >= self.fused and (self.env is None or self.env.fuse_ok(self.fused)):
+            if left >= self.fused:
                 self.pre_step_hook(self.fused)
                 self._advance_fused(xp, x, xn, S.step)
                 k = self.fused

@@ -282,7 +282,10 @@ def test_stack_offset_nests(atoms, name):
         assert set(contacts[:, 1].tolist()) <= set(a.anchors["bottom"].tolist())
         np.testing.assert_allclose(off, [0, 0, 4 * HCP_LAYER * a.mesh])
     else:
-        assert len(contacts) == 3 * 7  # each bottom mass sits in a hollow of the top hexagon
+        # the shifted bottom hexagon: its centre and 2 vertices sit in hollows (3 contacts each),
+        # the overhanging vertices touch 2 or 1 masses of the top hexagon: 15 contacts in all
+        assert len(contacts) == 15
+        assert set(contacts[:, 1].tolist()) == set(a.anchors["bottom"].tolist())
 
 
 def test_stack_offset_face_on_face_and_refusal(atoms):

@@ -19,11 +19,13 @@ helix (n_masses=100)         100    295  1, end-to-end (31.3)
 ========================  ======  =====  =======================================
 
 Prestress (rule in :mod:`tcement.atoms.base`) and rigidity (:mod:`tcement.atoms.analysis`,
-table in :data:`tcement.atoms.analysis.REPORT`): the cube and the parallelepiped have 3
-mechanisms each and need their prestress (edges in tension, diagonals in compression) to be
-rigid; lego and the hexagonal blocks are rigid without it (they are prestressed anyway, as in
-the paper); the lath keeps its 9 out-of-plane mechanisms; the helix is rigid, its prestressing
-end-to-end strut selects one rest shape and stiffens its bending.
+table in :data:`tcement.atoms.analysis.REPORT`, printed by ``python -m tcement.atoms.analysis``):
+every default atom is rigid, its stiffness having exactly 6 zero eigenvalues and none negative.
+The cube and the parallelepiped (3 mechanisms each) and the lath (9 out-of-plane mechanisms)
+owe it to their prestress, which must have the rule's sign (short links in tension, long ones
+in compression): the other sign makes those modes unstable. Lego, the hexagonal blocks and the
+helix are rigid without prestress; the helix's prestressing end-to-end strut selects one rest
+shape and stiffens its bending. Stacking helpers are in :mod:`tcement.atoms.stacking`.
 """
 
 from .base import Atom, pairs_at_distances, prestress_rest_lengths, rigidity_matrix, self_stress_basis

@@ -110,7 +110,8 @@ def eigen_table(atoms=None, tol: float = 1e-9) -> list[dict]:
 
 
 def verdict(row) -> str:
-    """'rigid', 'rigid with prestress', 'k mechanisms' or 'UNSTABLE' for an eigen_table row."""
+    """A one-line verdict for an :func:`eigen_table` row: rigid without prestress, rigid only
+    with it, mechanisms left, or unstable (negative eigenvalues)."""
     rigid_plain = row["zero_plain"] == 6 and row["neg_plain"] == 0
     rigid = row["zero_prestressed"] == 6 and row["neg_prestressed"] == 0
     if rigid and rigid_plain:

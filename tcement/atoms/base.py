@@ -24,8 +24,6 @@ Prestress rule (used by every family, see :func:`prestress_rest_lengths`):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from itertools import combinations
-
 import numpy as np
 
 __all__ = [
@@ -84,12 +82,10 @@ def pairs_at_distances(points, distances, tol: float = 1e-9) -> np.ndarray:
     """
     p = np.asarray(points, dtype=np.float64)
     ds = np.asarray(distances, dtype=np.float64).reshape(-1)
-    out = []
-    for i, j in combinations(range(len(p)), 2):
-        d = np.linalg.norm(p[i] - p[j])
-        if np.any(np.abs(ds - d) < tol):
-            out.append((i, j))
-    return np.array(out, dtype=np.int64).reshape(-1, 2)
+    i, j = np.triu_indices(len(p), 1)  # lexicographic order
+    d = np.linalg.norm(p[i] - p[j], axis=1)
+    hit = np.any(np.abs(d[:, None] - ds[None, :]) < tol, axis=1)
+    return np.column_stack([i[hit], j[hit]]).astype(np.int64).reshape(-1, 2)
 
 
 def rigidity_matrix(positions, links) -> np.ndarray:
@@ -131,16 +127,16 @@ def prestress_rest_lengths(positions, links, stiffness, template, prestress: flo
     k = np.broadcast_to(np.asarray(stiffness, dtype=np.float64), L.shape)
     if prestress == 0 or lk.shape[0] == 0:
         return L.copy(), np.zeros_like(L)
-    N = self_stress_basis(x, lk)
     tmpl = np.asarray(template, dtype=np.float64).reshape(-1)
-    if N.shape[1] == 0:
+    # orthogonal projection of the template onto the self-stresses (the left null space of R):
+    # remove its component in the column space of R
+    R = rigidity_matrix(x, lk)
+    coef = np.linalg.lstsq(R, tmpl, rcond=1e-10)[0]
+    s = tmpl - R @ coef
+    if np.max(np.abs(s)) <= 1e-9 * max(np.max(np.abs(tmpl)), 1e-300):
         return L.copy(), np.zeros_like(L)
-    s = N @ (N.T @ tmpl)
     strain = s / (k * L)
-    peak = np.max(np.abs(strain))
-    if peak < 1e-12 * max(np.max(np.abs(tmpl)), 1.0) / np.max(k * L):
-        return L.copy(), np.zeros_like(L)
-    t = s * (prestress / peak)
+    t = s * (prestress / np.max(np.abs(strain)))
     return L - t / k, t
 
 
