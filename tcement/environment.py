@@ -277,33 +277,31 @@ class Environment:
         self._grid_build = build
         self._measure = measure
 
-    def fuse_ok(self, k: int) -> bool:
-        return True
-
-    def before_launch(self, state, nsteps: int) -> bool:
-        """Rebuild the grid if needed. Returns False when a cell overflowed (grid must grow)."""
+    def plan(self, state, want: int):
+        """Before a launch of ``want`` fused steps: rebuild the grid if a mass may move more than
+        half the skin before the launch ends, and say how many steps may be fused safely
+        (``want``, or 1 when masses move fast). Returns None when a cell overflowed."""
         if not self.has_contacts:
-            return True
+            return want
         x, xp = state.x_cur, state.x_prev
-        rebuild = not self.built or self.flags[1] != 0
-        if not rebuild:
-            self.maxes[0] = 0.0
-            self.maxes[1] = 0.0
-            self._measure(x, xp)
-            dmax, smax = float(self.maxes[0]), float(self.maxes[1])
-            # a mass may move ~ nsteps * step displacement (x2 for acceleration) in this launch
-            rebuild = dmax + 2.0 * nsteps * smax > 0.5 * self.builder.collisions.skin
-        if rebuild:
-            if self.flags[1] != 0:
-                self.skin_violations += 1
-                self.flags[1] = 0
+        budget = 0.5 * self.builder.collisions.skin
+        self.maxes[0] = 0.0
+        self.maxes[1] = 0.0
+        self._measure(x, xp)
+        dmax, smax = float(self.maxes[0]), float(self.maxes[1])
+        # Displacement per step may grow within a launch (impacts): allow 4x the current one.
+        violated = self.flags[1] != 0
+        if violated:
+            self.skin_violations += 1
+            self.flags[1] = 0
+        if not self.built or violated or dmax + 4.0 * want * smax > budget:
             self._grid_build(x)
             self.rebuilds += 1
             self.built = True
             if self.flags[0] != 0:
                 self.flags[0] = 0
-                return False
-        return True
+                return None
+        return want if 4.0 * want * smax <= budget else 1
 
     # ------------------------------------------------------------------ forces (Taichi funcs)
     def make_funcs(self, model, state):

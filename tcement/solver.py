@@ -195,11 +195,15 @@ class Solver:
         self._advance_one = advance_one
 
     # ------------------------------------------------------------------ stepping
-    def pre_step_hook(self, nsteps: int) -> None:
-        """Called before each launch: rebuilds the collision grid when needed."""
-        if self.env is not None and self.env.active:
-            while not self.env.before_launch(self.state, nsteps):
-                self._grow_grid()
+    def _plan(self, want: int) -> int:
+        """Steps the next launch may fuse (rebuilding the collision grid when needed)."""
+        if self.env is None or not self.env.active:
+            return want
+        while True:
+            k = self.env.plan(self.state, want)
+            if k is not None:
+                return k
+            self._grow_grid()
 
     def advance(self, nsteps: int) -> None:
         """Advance ``nsteps`` steps. Positions stay on the device."""
@@ -208,14 +212,12 @@ class Solver:
         while done < nsteps:
             left = nsteps - done
             xp, x, xn = S.x[(S.cur - 1) % 3], S.x[S.cur % 3], S.x[(S.cur + 1) % 3]
-            if left >= self.fused:
-                self.pre_step_hook(self.fused)
+            k = self._plan(self.fused if left >= self.fused else 1)
+            if k == self.fused:
                 self._advance_fused(xp, x, xn, S.step)
-                k = self.fused
             else:
-                self.pre_step_hook(1)
-                self._advance_one(xp, x, xn, S.step)
                 k = 1
+                self._advance_one(xp, x, xn, S.step)
             S.cur = (S.cur + k) % 3
             S.step += k
             done += k
