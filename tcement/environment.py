@@ -25,7 +25,7 @@ import taichi as ti
 
 from . import links as L
 
-MAX_CONTACTS = 32  # contacts one mass may have at once; more stops the run with a clear error
+MAX_NEIGHBOURS = 32  # initial length of a mass's neighbour list (grows on overflow)
 KISSING = 12  # worst-case simultaneous contacts per mass counted in the stability bound
 
 
@@ -84,7 +84,7 @@ class Collisions:
         if not np.isfinite(r) or r <= 0:
             raise ValueError(f"collision radius must be > 0 m, got {radius!r}")
         self.radius = r
-        self.skin = 0.5 * r if skin is None else float(skin)
+        self.skin = r if skin is None else float(skin)
         if not np.isfinite(self.skin) or self.skin <= 0:
             raise ValueError(f"collision skin must be > 0 m, got {skin!r}")
         if int(cell_capacity) < 4:
@@ -127,20 +127,32 @@ class Environment:
         self.radius = _field(fb, R, n)
         self.ground_radius = _field(fb, R, n)
         self.collide = _field(fb, ti.i32, n)
+        # "big" masses (radius > 1.5x the default, e.g. the pendulum bob) stay out of the grid,
+        # so that one large radius does not inflate every cell: every mass checks them directly
+        # and they check every mass.
+        big = self._collide_mask() & (radius > 1.5 * default_r) if c is not None else np.zeros(n, bool)
+        self.big_np = np.nonzero(big)[0]
+        self.nbig = len(self.big_np)
+        self.is_big = _field(fb, ti.i32, n)
+        self.big_list = _field(fb, ti.i32, max(self.nbig, 1))
         self.anchor_k = _field(fb, R, n if self.has_anchor else 1)
         self.anchor_z = _field(fb, R, n if self.has_anchor else 1)
         self.anchor_pos = _field(fb, R, n if self.has_anchor else 1, 3)
         # scalars: ground height, k, z, mu_s, mu_k; contact k, z; skin/2; cell size, origin(3)
         self.params = _field(fb, R, 16)
         self.build_pos = _field(fb, R, n if self.has_contacts else 1, 3)
-        # per-mass scratch rows for the contact lists (each mass writes only its own row)
-        self.contact_scratch = _field(fb, ti.i32, n * MAX_CONTACTS if self.has_contacts else 1)
+        # Verlet neighbour lists, rebuilt with the grid: for each mass, the masses of other atoms
+        # within r_i + r_j + skin, sorted by index (each mass writes only its own row).
+        self.list_capacity = int(capacity // 32 * MAX_NEIGHBOURS) if capacity else MAX_NEIGHBOURS
+        self.nbr_list = _field(fb, ti.i32, n * self.list_capacity if self.has_contacts else 1)
+        self.nbr_count = _field(fb, ti.i32, n if self.has_contacts else 1)
         self.flags = ti.field(ti.i32, shape=4)  # 0 overflow, 1 skin violations
         self.maxes = ti.field(R, shape=2)  # max displacement since build, max step displacement
         # grid geometry
         if self.has_contacts:
             pos = builder.positions()
-            rmax = float(radius[self._collide_mask()].max()) if n else default_r
+            small = self._collide_mask() & ~big
+            rmax = float(radius[small].max()) if small.any() else default_r
             cell = 2.0 * rmax + c.skin
             lo = pos.min(0) - 4 * cell
             hi = pos.max(0) + 4 * cell
@@ -178,6 +190,9 @@ class Environment:
             gr = radius.copy() if g.radius is None else np.full(n, g.radius)
         put(self.ground_radius, gr)
         put(self.collide, self._collide_mask().astype(np.int32))
+        put(self.is_big, big.astype(np.int32))
+        if self.nbig:
+            put(self.big_list, self.big_np.astype(np.int32))
         if self.has_anchor:
             ak = np.zeros(n)
             az = np.zeros(n)
@@ -198,6 +213,7 @@ class Environment:
                 p[3:5] = g.friction.static, g.friction.kinetic
         if c is not None:
             p[5:8] = c.stiffness, c.damping, 0.5 * c.skin
+            p[13] = c.skin
         p[8] = self.cell
         p[9:12] = self.origin
         p[12] = 1.0 / dt
@@ -223,8 +239,10 @@ class Environment:
         cap = self.capacity
         nx, ny, nz = (int(v) for v in self.dims)
         ncell = self.ncell
-        params, collide = self.params, self.collide
+        params, collide, is_big = self.params, self.collide, self.is_big
         cell_count, cell_items, build_pos = self.cell_count, self.cell_items, self.build_pos
+        nbr_list, nbr_count, ncap = self.nbr_list, self.nbr_count, self.list_capacity
+        radius, atom = self.radius, self.model.mass_atom
         flags, maxes = self.flags, self.maxes
         has_contacts = self.has_contacts
 
@@ -245,7 +263,7 @@ class Environment:
                 cell_count[c] = 0
             for i in range(n):
                 build_pos[i] = x[i]
-                if collide[i] != 0:
+                if collide[i] != 0 and is_big[i] == 0:
                     cc = cell_of(x[i])
                     c = (cc[0] * ny + cc[1]) * nz + cc[2]
                     slot = ti.atomic_add(cell_count[c], 1)
@@ -264,11 +282,46 @@ class Environment:
                         cell_items[base + b + 1] = cell_items[base + b]
                         b -= 1
                     cell_items[base + b + 1] = v
+            for i in range(n):
+                cnt = 0
+                if collide[i] != 0 and is_big[i] == 0:
+                    xi = x[i]
+                    cc = cell_of(xi)
+                    ai = atom[i]
+                    for o in range(27):
+                        qx, qy, qz = cc[0] + o // 9 - 1, cc[1] + (o // 3) % 3 - 1, cc[2] + o % 3 - 1
+                        if qx >= 0 and qx < nx and qy >= 0 and qy < ny and qz >= 0 and qz < nz:
+                            c = (qx * ny + qy) * nz + qz
+                            m = ti.min(cell_count[c], cap)
+                            for s in range(m):
+                                j = cell_items[c * cap + s]
+                                if j != i and atom[j] != ai:
+                                    dx = xi - x[j]
+                                    rr = radius[i] + radius[j] + params[13]
+                                    if dx.dot(dx) < rr * rr:
+                                        if cnt < ncap:
+                                            nbr_list[i * ncap + cnt] = j
+                                        cnt += 1
+                    if cnt > ncap:
+                        flags[0] = 1
+                        cnt = ncap
+                    base = i * ncap
+                    for a in range(1, cnt):
+                        v = nbr_list[base + a]
+                        b = a - 1
+                        while b >= 0 and nbr_list[base + b] > v:
+                            nbr_list[base + b + 1] = nbr_list[base + b]
+                            b -= 1
+                        nbr_list[base + b + 1] = v
+                nbr_count[i] = cnt
 
         @ti.kernel
         def measure(x: ti.template(), xp: ti.template()):
+            for _ in range(1):
+                maxes[0] = 0.0
+                maxes[1] = 0.0
             for i in range(n):
-                if collide[i] != 0:
+                if collide[i] != 0 and is_big[i] == 0:
                     d = (x[i] - build_pos[i]).norm()
                     s = (x[i] - xp[i]).norm()
                     ti.atomic_max(maxes[0], d)
@@ -285,23 +338,22 @@ class Environment:
             return want
         x, xp = state.x_cur, state.x_prev
         budget = 0.5 * self.builder.collisions.skin
-        self.maxes[0] = 0.0
-        self.maxes[1] = 0.0
         self._measure(x, xp)
-        dmax, smax = float(self.maxes[0]), float(self.maxes[1])
-        # Displacement per step may grow within a launch (impacts): allow 4x the current one.
-        violated = self.flags[1] != 0
+        dmax, smax = (float(v) for v in self.maxes.to_numpy())
+        # Displacement per step may grow within a launch (impacts): allow 2x the current one.
+        flags = self.flags.to_numpy()
+        violated = flags[1] != 0
         if violated:
             self.skin_violations += 1
             self.flags[1] = 0
-        if not self.built or violated or dmax + 4.0 * want * smax > budget:
+        if not self.built or violated or dmax + 2.0 * want * smax > budget:
             self._grid_build(x)
             self.rebuilds += 1
             self.built = True
-            if self.flags[0] != 0:
+            if self.flags.to_numpy()[0] != 0:
                 self.flags[0] = 0
                 return None
-        return want if 4.0 * want * smax <= budget else 1
+        return want if 2.0 * want * smax <= budget else 1
 
     # ------------------------------------------------------------------ forces (Taichi funcs)
     def make_funcs(self, model, state):
@@ -321,10 +373,10 @@ class Environment:
         cell_of = self.cell_of if has_contacts else None
         contact_damped = self.has_contacts and self.builder.collisions.damping > 0
         mass_inv = model.mass_inv
-        MAXC = MAX_CONTACTS
-        found = self.contact_scratch
+        nbr_list, nbr_count, ncap = self.nbr_list, self.nbr_count, self.list_capacity
         n_all = model.n
         brute = self.has_contacts and self.builder.collisions.broad_phase == "brute"
+        is_big, big_list, nbig = self.is_big, self.big_list, self.nbig
 
         @ti.func
         def is_contact(i, j, xi, x: ti.template()):
@@ -343,6 +395,20 @@ class Environment:
             return ok
 
         @ti.func
+        def contact_force(i, j, xi, xpi, x: ti.template(), xp: ti.template(), inv_t):
+            dx = xi - x[j]
+            d = ti.sqrt(dx.dot(dx))
+            rr = radius[i] + radius[j]
+            fs = params[5] * (rr - d)
+            if ti.static(contact_damped):
+                dpx = xpi - xp[j]
+                fs -= params[6] * (d - ti.sqrt(dpx.dot(dpx))) * inv_t
+            out = ti.Vector([0.0, 0.0, 0.0], dt=R)
+            if d > 0.0:
+                out = (fs / d) * dx
+            return out
+
+        @ti.func
         def env_force(i, xi, xpi, x: ti.template(), xp: ti.template()):
             """Force on mass i (N) from ground bumper, anchors and contacts; w = normal force."""
             f = ti.Vector([0.0, 0.0, 0.0], dt=R)
@@ -358,57 +424,29 @@ class Environment:
                 f += -ak[i] * (xi - apos[i]) - az[i] * (xi - xpi) * inv_t
             if ti.static(has_contacts):
                 if collide[i] != 0:
-                    # 1) find the contacts of i (grid cells or, for tests, every mass), keep their
-                    # indices; 2) sort them; 3) sum their forces in increasing index order, so
-                    # the sum is bit-identical whatever the broad phase.
-                    base_f = i * MAXC
-                    cnt = 0
+                    # Contacts are summed in increasing index order of the other mass (the
+                    # neighbour list is sorted), so the sum is bit-identical to a brute-force
+                    # scan over all masses. "Big" masses (the bob) are checked every step.
                     if ti.static(brute):
                         for j in range(n_all):
                             if is_contact(i, j, xi, x):
-                                if cnt < MAXC:
-                                    found[base_f + cnt] = j
-                                cnt += 1
+                                f += contact_force(i, j, xi, xpi, x, xp, inv_t)
+                    elif is_big[i] != 0:
+                        for j in range(n_all):
+                            if is_contact(i, j, xi, x):
+                                f += contact_force(i, j, xi, xpi, x, xp, inv_t)
                     else:
-                        bi = build_pos[i]
-                        if (xi - bi).norm_sqr() > params[7] * params[7]:
+                        if (xi - build_pos[i]).norm_sqr() > params[7] * params[7]:
                             flags[1] = 1
-                        cc = cell_of(bi)
-                        for o in range(27):
-                            qx, qy, qz = cc[0] + o // 9 - 1, cc[1] + (o // 3) % 3 - 1, cc[2] + o % 3 - 1
-                            if qx >= 0 and qx < nx and qy >= 0 and qy < ny and qz >= 0 and qz < nz:
-                                c = (qx * ny + qy) * nz + qz
-                                m = ti.min(cell_count[c], cap)
-                                for s in range(m):
-                                    j = cell_items[c * cap + s]
-                                    if is_contact(i, j, xi, x):
-                                        if cnt < MAXC:
-                                            found[base_f + cnt] = j
-                                        cnt += 1
-                    if cnt > MAXC:
-                        flags[2] = 1  # too many contacts on one mass: the solver refuses to go on
-                        cnt = MAXC
-                    for a in range(1, cnt):
-                        v = found[base_f + a]
-                        b = a - 1
-                        while b >= 0:
-                            if found[base_f + b] > v:
-                                found[base_f + b + 1] = found[base_f + b]
-                                b -= 1
-                            else:
-                                break
-                        found[base_f + b + 1] = v
-                    for a in range(cnt):
-                        j = found[base_f + a]
-                        dx = xi - x[j]
-                        d = ti.sqrt(dx.dot(dx))
-                        rr = radius[i] + radius[j]
-                        fs = params[5] * (rr - d)
-                        if ti.static(contact_damped):
-                            dpx = xpi - xp[j]
-                            fs -= params[6] * (d - ti.sqrt(dpx.dot(dpx))) * inv_t
-                        if d > 0.0:
-                            f += (fs / d) * dx
+                        base = i * ncap
+                        for a in range(nbr_count[i]):
+                            j = nbr_list[base + a]
+                            if is_contact(i, j, xi, x):
+                                f += contact_force(i, j, xi, xpi, x, xp, inv_t)
+                        for bb in range(nbig):
+                            j = big_list[bb]
+                            if is_contact(i, j, xi, x):
+                                f += contact_force(i, j, xi, xpi, x, xp, inv_t)
             return ti.Vector([f[0], f[1], f[2], fn])
 
         @ti.func

@@ -128,13 +128,6 @@ class Simulation:
         if n < 0:
             raise ValueError(f"cannot step a negative number of steps ({n})")
         self.solver.advance(n)
-        env = self.solver.env
-        if env is not None and env.has_contacts and env.flags[2] != 0:
-            from .environment import MAX_CONTACTS
-
-            raise SimulationBlowUp(
-                f"a mass had more than {MAX_CONTACTS} simultaneous contacts near step {self.state.step}: "
-                "the contact radius is too large for the scene's spacing (masses piled on each other)")
         code = int(self.state.blowup[None])
         if code != np.iinfo(np.int64).max:
             step, mass = divmod(code, self.model.n)
