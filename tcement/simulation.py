@@ -185,22 +185,32 @@ class Simulation:
         return self.state.link_state.to_numpy()[: self.model.nl]
 
     def energy(self) -> dict:
-        """Energies in J: ``kinetic`` (backward-difference velocity), ``potential`` (links,
-        gravity, ground and contacts at X(n)) and ``total``; plus the parts of the potential."""
+        """Energies in J. ``kinetic`` uses the backward-difference (half-step) velocity; every
+        potential term is the mean of its values at X(n) and X(n-1), the pairing that makes the
+        sum oscillate only at O((w T)^2) around a conserved value (exactly conserved for a linear
+        spring: (U(x_n) + U(x_n-1))/2 = k x_n x_n-1/2 + k (T v)^2/4). Returns kinetic,
+        potential, total and the parts: links, gravity and the environment's terms."""
         x = self.positions()
-        v = (x - self.previous_positions()) / self.dt
+        xp = self.previous_positions()
+        v = (x - xp) / self.dt
         m = self.model.np["mass"]
         mobile = ~self.model.np["fixed"]
         kin = 0.5 * float(np.sum(m[mobile] * np.einsum("ij,ij->i", v[mobile], v[mobile])))
-        links = float(np.sum(link_energies(self.model.links, x, self.link_states())))
-        grav = -float(np.sum(m[mobile] * (x[mobile] @ self.model.gravity)))
-        out = {"kinetic": kin, "links": links, "gravity": grav}
+        states = self.link_states()
         env = self.solver.env
-        if env is not None and env.active:
-            out.update(env.energies(x, v))
-        pot = links + grav + sum(v_ for k_, v_ in out.items() if k_ not in ("kinetic", "links", "gravity"))
-        out["potential"] = pot
-        out["total"] = kin + pot
+
+        def pot(xx):
+            parts = {"links": float(np.sum(link_energies(self.model.links, xx, states))),
+                     "gravity": -float(np.sum(m[mobile] * (xx[mobile] @ self.model.gravity)))}
+            if env is not None and env.active:
+                parts.update(env.energies(xx, v))
+            return parts
+
+        a, b = pot(x), pot(xp)
+        out = {"kinetic": kin}
+        out.update({k: 0.5 * (a[k] + b[k]) for k in a})
+        out["potential"] = sum(v_ for k_, v_ in out.items() if k_ != "kinetic")
+        out["total"] = kin + out["potential"]
         return out
 
     # ------------------------------------------------------------------ cement & fracture

@@ -72,7 +72,7 @@ class Solver:
         consts = ti.field(R)
         fb.dense(ti.i, 8).place(consts)
         self._tree = fb.finalize()
-        consts.from_numpy(np.array([T, T2, inv_T, gx, gy, gz, med, 0.0]))
+        consts.from_numpy(np.array([T, T2, inv_T, gx, gy, gz, med, 0.0], dtype=consts.to_numpy().dtype))
         self.consts = consts
         env = self.env
         has_env = env is not None and env.active

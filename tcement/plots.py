@@ -1,0 +1,117 @@
+"""PNG plots of a run's metrics table (matplotlib, Agg backend, no pyplot global state).
+
+``plot_metrics(rows_or_csv, out_dir)`` writes ``out_dir/plots/energy.png`` (kinetic, potential
+and total energy, J, against simulated time, s) and ``out_dir/plots/fracture.png`` (broken
+cement links and fragments against time). The table has columns ``t``, ``kinetic``,
+``potential``, ``broken_links``, ``fragments`` (``total`` optional: kinetic + potential);
+it is a list of dicts or the path of a CSV file with a header row.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from pathlib import Path
+
+import numpy as np
+
+REQUIRED = ("t", "kinetic", "potential", "broken_links", "fragments")
+
+
+def _load(rows_or_csv) -> list[dict]:
+    if isinstance(rows_or_csv, (str, os.PathLike)):
+        path = Path(rows_or_csv)
+        if not path.exists():
+            raise FileNotFoundError(f"metrics table {path} does not exist")
+        with open(path, newline="") as fh:
+            return list(csv.DictReader(fh))
+    return list(rows_or_csv)
+
+
+def _column(rows, key) -> np.ndarray | None:
+    vals = []
+    for r in rows:
+        v = r.get(key) if isinstance(r, dict) else getattr(r, key, None)
+        if v is None or v == "":
+            vals.append(np.nan)
+            continue
+        try:
+            vals.append(float(v))
+        except (TypeError, ValueError):
+            raise ValueError(f"metrics column {key!r} has a non-numeric value {v!r}") from None
+    a = np.asarray(vals, dtype=np.float64)
+    return None if np.all(np.isnan(a)) else a
+
+
+def metrics_columns(rows_or_csv) -> dict:
+    """The metrics table as numpy columns (float64); raises ValueError naming missing columns."""
+    rows = _load(rows_or_csv)
+    if not rows:
+        raise ValueError("the metrics table is empty")
+    cols = {k: _column(rows, k) for k in set(REQUIRED) | {"total"}}
+    missing = [k for k in REQUIRED if cols[k] is None]
+    if missing:
+        raise ValueError(f"the metrics table lacks column(s) {missing}; it needs {list(REQUIRED)}")
+    if cols["total"] is None:
+        cols["total"] = cols["kinetic"] + cols["potential"]
+    return cols
+
+
+def _save(fig, path: Path) -> Path:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        fig.savefig(tmp, format="png", dpi=110)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def plot_metrics(rows_or_csv_path, out_dir, title: str | None = None) -> dict:
+    """Write ``plots/energy.png`` and ``plots/fracture.png`` under ``out_dir``; returns
+    {"energy": path, "fracture": path}."""
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    c = metrics_columns(rows_or_csv_path)
+    t = c["t"]
+    out = Path(out_dir) / "plots"
+    suffix = f" - {title}" if title else ""
+
+    fig = Figure(figsize=(8, 4.5))
+    ax = fig.add_subplot(1, 1, 1)
+    ax.plot(t, c["kinetic"], label="kinetic", color="#d95f02", lw=1.4)
+    ax.plot(t, c["potential"], label="potential", color="#1b9e77", lw=1.4)
+    ax.plot(t, c["total"], label="total", color="#333333", lw=1.8, ls="--")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("energy (J)")
+    ax.set_title("Energies" + suffix)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", frameon=False)
+    fig.tight_layout()
+    energy = _save(fig, out / "energy.png")
+
+    fig = Figure(figsize=(8, 4.5))
+    ax = fig.add_subplot(1, 1, 1)
+    ax.step(t, c["broken_links"], where="post", color="#c0392b", lw=1.6, label="broken cement links")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("broken cement links", color="#c0392b")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylim(bottom=0)
+    ax.grid(True, alpha=0.3)
+    ax2 = ax.twinx()
+    ax2.step(t, c["fragments"], where="post", color="#2c3e90", lw=1.6, label="fragments")
+    ax2.set_ylabel("fragments", color="#2c3e90")
+    ax2.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax2.set_ylim(bottom=0, top=max(1.0, float(np.nanmax(c["fragments"]))) * 1.15 + 0.5)
+    lines = ax.get_lines() + ax2.get_lines()
+    ax.legend(lines, [ln.get_label() for ln in lines], loc="upper left", frameon=False)
+    ax.set_title("Fracture" + suffix)
+    fig.tight_layout()
+    fracture = _save(fig, out / "fracture.png")
+    return {"energy": energy, "fracture": fracture}

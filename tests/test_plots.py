@@ -1,0 +1,44 @@
+"""Metrics plots (issue 7): energy and fracture PNGs from a table (rows or CSV)."""
+
+import csv
+
+import numpy as np
+import pytest
+
+from tcement.plots import metrics_columns, plot_metrics
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def rows(n=50):
+    t = np.linspace(0.0, 1.0, n)
+    return [{"t": float(x), "kinetic": float(np.sin(6 * x) ** 2), "potential": float(np.cos(6 * x) ** 2),
+             "broken_links": int(20 * x), "fragments": 1 + int(x > 0.5)} for x in t]
+
+
+def test_plots_from_rows_and_csv(tmp_path):
+    out = plot_metrics(rows(), tmp_path / "a")
+    for key in ("energy", "fracture"):
+        p = out[key]
+        assert p == tmp_path / "a" / "plots" / f"{key}.png"
+        data = p.read_bytes()
+        assert data[:8] == PNG and len(data) > 5000
+    path = tmp_path / "metrics.csv"
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows()[0]))
+        w.writeheader()
+        w.writerows(rows())
+    out = plot_metrics(path, tmp_path / "b")
+    assert out["energy"].stat().st_size > 5000 and out["fracture"].stat().st_size > 5000
+    assert sorted(p.name for p in (tmp_path / "b" / "plots").iterdir()) == ["energy.png", "fracture.png"]
+
+
+def test_metrics_table_errors(tmp_path):
+    with pytest.raises(ValueError, match="fragments"):
+        metrics_columns([{"t": 0, "kinetic": 0, "potential": 0, "broken_links": 0}])
+    with pytest.raises(ValueError, match="empty"):
+        metrics_columns([])
+    with pytest.raises(FileNotFoundError):
+        plot_metrics(tmp_path / "missing.csv", tmp_path)
+    c = metrics_columns(rows(3))
+    np.testing.assert_allclose(c["total"], c["kinetic"] + c["potential"])

@@ -1,0 +1,265 @@
+"""Offscreen rendering (issue 7): objects where the camera puts them, the ground under them,
+broken links not drawn, cement coloured by zone, rendering leaves the physics alone.
+
+Skipped only where :func:`tcement.render.rendering_available` says there is no Vulkan."""
+
+import numpy as np
+import pytest
+import taichi as ti
+
+import tcement as tc
+from tcement.render import (Camera, Renderer, RenderUnavailable, cement_colors, cement_zone, project,
+                            rendering_available)
+from tcement.render import colors as C
+from tcement.render import renderer as R
+
+OK, WHY = rendering_available()
+needs_vulkan = pytest.mark.skipif(not OK, reason=WHY)
+
+WHITE = (1.0, 1.0, 1.0)
+W, H = 320, 240
+
+
+def non_background(img, bg=WHITE, tol=4):
+    ref = np.round(np.asarray(bg) * 255).astype(int)
+    return np.any(np.abs(img.astype(int) - ref) > tol, axis=2)
+
+
+def cube_sim(z0=0.3, size=0.1):
+    """8 masses on a cube's corners (edges and body diagonals linked), floating at z0, no gravity."""
+    b = tc.SceneBuilder(gravity=(0.0, 0.0, 0.0))
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) * size
+    ids = b.add_masses(corners + [0.0, 0.0, z0], 0.01, atom=0)
+    d = np.linalg.norm(corners[:, None] - corners[None], axis=2)
+    i, j = np.nonzero(np.triu((np.abs(d - size) < 1e-9) | (np.abs(d - size * np.sqrt(3)) < 1e-9)))
+    b.add_links(np.stack([ids[i], ids[j]], 1), tc.ViscoElastic(stiffness=50.0, damping=0.01))
+    return b.finalize(dt=1e-4, precision="f64")
+
+
+@pytest.fixture(scope="module")
+def cube():
+    """One cube simulation shared by the tests that only draw it (building one costs seconds)."""
+    sim = cube_sim()
+    yield sim
+    sim.close()
+
+
+CUBE_CAMERA = {"position": (0.35, -0.55, 0.62), "lookat": (0.05, 0.05, 0.3), "up": (0, 0, 1), "fov": 45}
+
+
+def test_rendering_available_reports_a_reason():
+    ok, msg = rendering_available()
+    assert isinstance(ok, bool) and isinstance(msg, str) and msg and "\n" not in msg
+    if not ok:
+        assert "apt-get install" in msg and "mesa-vulkan-drivers" in msg
+
+
+def test_missing_vulkan_raises_render_unavailable(cube, monkeypatch):
+    sim = cube
+    monkeypatch.setattr(R, "rendering_available", lambda: (False, "rendering disabled: no Vulkan; apt-get ..."))
+    with pytest.raises(RenderUnavailable, match="no Vulkan"):
+        Renderer(sim, W, H)
+    assert issubclass(RenderUnavailable, RuntimeError)
+
+
+@needs_vulkan
+def test_window_failure_becomes_render_unavailable(cube, monkeypatch):
+    sim = cube
+
+    def broken(*a, **k):
+        raise RuntimeError("Vulkan must be available for GGUI")
+
+    monkeypatch.setattr(ti.ui, "Window", broken)
+    with pytest.raises(RenderUnavailable, match="mesa-vulkan-drivers"):
+        Renderer(sim, W, H)
+
+
+def test_camera_maths_match_taichi():
+    cam = Camera(CUBE_CAMERA["position"], CUBE_CAMERA["lookat"], CUBE_CAMERA["up"], CUBE_CAMERA["fov"])
+    tcam = ti.ui.Camera()
+    tcam.position(*cam.position)
+    tcam.lookat(*cam.lookat)
+    tcam.up(*cam.up)
+    tcam.fov(cam.fov)
+    tcam.z_near(cam.near)
+    tcam.z_far(cam.far)
+    aspect = W / H
+    v_ti = np.array(tcam.get_view_matrix())  # row-vector convention
+    p_ti = np.array(tcam.get_projection_matrix(aspect))
+    pts = np.random.default_rng(1).uniform(-0.2, 0.6, (20, 3))
+    h = np.c_[pts, np.ones(len(pts))]
+    clip_ti = h @ v_ti @ p_ti
+    clip = h @ cam.view_matrix().T @ cam.projection_matrix(aspect).T
+    # x, y and w (the parts that decide where a point lands) agree; GGUI's depth is its own.
+    np.testing.assert_allclose(clip[:, [0, 1, 3]], clip_ti[:, [0, 1, 3]], rtol=1e-5, atol=1e-6)
+
+
+@needs_vulkan
+def test_objects_land_where_the_camera_puts_them_and_ground_is_below(cube):
+    sim = cube
+    x = sim.positions()
+    with Renderer(sim, W, H, camera=CUBE_CAMERA, background=WHITE, show_ground=False) as r:
+        img = r.render(sim)
+        assert img.shape == (H, W, 3) and img.dtype == np.uint8
+        px, py, depth = project(x, r.camera, W, H)
+        assert np.all(depth > 0)
+        rad = r.radius[0] / np.min(depth) / np.tan(np.radians(r.camera.fov) / 2) * 0.5 * H
+    mask = non_background(img)
+    ys, xs = np.nonzero(mask)
+    assert len(xs) > 300, "the cube was not drawn"
+    m = rad + 3.0
+    assert xs.min() >= px.min() - m and xs.max() <= px.max() + m
+    assert ys.min() >= py.min() - m and ys.max() <= py.max() + m
+    # ... and it fills that region (each projected mass has drawn pixels around it)
+    for u, v in zip(px, py):
+        assert mask[int(v) - 2:int(v) + 3, int(u) - 2:int(u) + 3].any()
+
+    with Renderer(sim, W, H, camera=CUBE_CAMERA, background=WHITE, ground_height=0.0) as r:
+        img_g = r.render(sim)
+        gx, gy, _ = project([[0.05, 0.05, 0.0]], r.camera, W, H)  # the ground under the cube
+    u, v = int(gx[0]), int(gy[0])
+    assert v > py.max() + m, "test set-up: the ground point should appear below the cube"
+    pix = img_g[v, u].astype(float) / 255
+    assert non_background(img_g)[v, u]
+    # one of the two (shaded) checker tones
+    tones = [C.GROUND_LIGHT, C.GROUND_DARK]
+    ratio = [np.ptp(pix / t) for t in tones]
+    assert min(ratio) < 0.03, (pix, ratio)
+    # above the far edge of the ground (faded into the background) there is only background
+    assert not non_background(img_g)[:5].any()
+    # the objects are drawn over the ground, in the same place
+    same = non_background(img_g) & mask
+    assert same.sum() > 0.9 * mask.sum() or np.array_equal(img_g[mask], img[mask])
+
+
+def two_pair_sim():
+    """Two pairs of masses 0.5 m apart, each joined by a cement link: the upper one with rest
+    length 0.1 m (far beyond free_ratio * rest: it latches broken at the first step), the lower
+    one at its rest length (intact)."""
+    b = tc.SceneBuilder(gravity=(0.0, 0.0, 0.0))
+    i = b.add_mass((0.0, 0.0, 0.6), 0.01)
+    j = b.add_mass((0.5, 0.0, 0.6), 0.01)
+    k = b.add_mass((0.0, 0.0, 0.4), 0.01)
+    m = b.add_mass((0.5, 0.0, 0.4), 0.01)
+    b.add_link(i, j, tc.Cement(stiffness=100.0), rest_length=0.1)
+    b.add_link(k, m, tc.Cement(stiffness=100.0), rest_length=0.5)
+    sim = b.finalize(dt=1e-4, precision="f64")
+    sim.step(1)
+    return sim
+
+
+@needs_vulkan
+def test_broken_cement_link_is_not_drawn():
+    sim = two_pair_sim()
+    assert sim.link_states().tolist() == [1, 0]
+    cam = {"position": (0.25, -1.4, 0.5), "lookat": (0.25, 0.0, 0.5), "fov": 40}
+    with Renderer(sim, W, H, camera=cam, background=WHITE, show_ground=False) as r:
+        img = r.render(sim)
+        img_all = r.render(sim, link_states=np.zeros(2, np.int32))  # as if both were intact
+        px, py, _ = r.project(sim.positions())
+    t = np.linspace(0.3, 0.7, 25)
+
+    def drawn(im, a, b):
+        us = np.round(px[a] + t * (px[b] - px[a]) - 0.5).astype(int)
+        vs = np.round(py[a] + t * (py[b] - py[a]) - 0.5).astype(int)
+        nb = non_background(im)
+        return [bool(nb[v - 1:v + 2, u].any()) for u, v in zip(us, vs)], (us, vs)
+
+    on_broken, _ = drawn(img, 0, 1)
+    on_intact, (us, vs) = drawn(img, 2, 3)
+    on_broken_if_intact, _ = drawn(img_all, 0, 1)
+    assert all(on_intact), "the intact link should be drawn"
+    assert all(on_broken_if_intact), "the same segment is drawn while the link is intact"
+    assert not any(on_broken), "a broken link must not be drawn"
+    for u, v in zip(px, py):  # all four masses are still drawn
+        assert non_background(img)[int(v), int(u)]
+    # the intact link sits at its rest length: zone 2 (cohesion), drawn green
+    mid = img[vs[12] - 1:vs[12] + 2, us[12]].astype(int)
+    g = mid[np.argmax(mid[:, 1] - mid[:, 0])]
+    assert g[1] > g[0] + 60 and g[1] > g[2] + 60
+
+
+def test_cement_zone_colours():
+    rest, dbreak, dfree = 1.0, 1.03, 1.06
+    d = np.array([0.98, 1.0, 1.015, 1.0299, 1.04, 1.07])
+    z = cement_zone(d, rest, dbreak, dfree)
+    assert z.tolist() == [1, 2, 2, 2, 3, 4]
+    c = cement_colors(d, np.full(6, rest), np.full(6, dbreak), np.full(6, dfree))
+    np.testing.assert_allclose(c[0], C.CEMENT_COMPRESSION)
+    np.testing.assert_allclose(c[1], C.CEMENT_COHESION_LOW)
+    assert c[3][0] > 0.95 and c[3][1] > 0.85  # near d_break: yellow
+    np.testing.assert_allclose(c[4], C.CEMENT_REPULSION)
+
+
+@needs_vulkan
+def test_rendering_does_not_change_the_physics():
+    def build():
+        b = tc.SceneBuilder(gravity=(0.0, 0.0, -9.81))
+        a = b.add_masses([[0, 0, 0.2], [0.05, 0, 0.2], [0.025, 0.04, 0.2], [0.025, 0.015, 0.24]], 0.01, atom=0)
+        c = b.add_masses([[0, 0, 0.15], [0.05, 0, 0.15]], 0.01, atom=1)
+        b.add_links([[a[0], a[1]], [a[1], a[2]], [a[0], a[2]], [a[0], a[3]], [a[1], a[3]], [a[2], a[3]]],
+                    tc.ViscoElastic(stiffness=200.0, damping=0.01))
+        b.add_links([[a[0], c[0]], [a[1], c[1]]], tc.Cement(stiffness=50.0, damping=0.005))
+        b.add_link(c[0], c[1], tc.ViscoElastic(stiffness=200.0, damping=0.01))
+        return b.finalize(dt=2e-4, precision="f32", substeps=1)
+
+    plain, drawn = build(), build()
+    with Renderer(drawn, 160, 120, style="solid") as r, Renderer(drawn, 160, 120, style="lines") as r2:
+        for _ in range(5):
+            plain.step(18)
+            drawn.step(18)
+            r.render(drawn)
+            r2.render(drawn)
+    assert np.array_equal(plain.positions(), drawn.positions())
+    assert np.array_equal(plain.previous_positions(), drawn.previous_positions())
+    assert np.array_equal(plain.link_states(), drawn.link_states())
+
+
+@needs_vulkan
+def test_solid_style_hidden_masses_and_auto_camera(cube):
+    sim = cube
+    with Renderer(sim, W, H, style="solid", background=WHITE, show_ground=False) as r:
+        img = r.render(sim)
+        px, py, _ = r.project(sim.positions())
+    mask = non_background(img)
+    assert mask.sum() > 2000  # a filled surface, not just spheres
+    # the automatic camera keeps everything inside the picture, with a margin
+    assert px.min() > 0.03 * W and px.max() < 0.97 * W and py.min() > 0.03 * H and py.max() < 0.97 * H
+    # a hidden mass is not drawn
+    sim.builder.hidden_masses.append(np.arange(8))
+    try:
+        with Renderer(sim, W, H, camera=CUBE_CAMERA, background=WHITE, show_ground=False, hidden=None) as r:
+            img = r.render(sim)
+    finally:
+        sim.builder.hidden_masses.pop()
+    assert not non_background(img).any()
+
+
+@needs_vulkan
+def test_renderer_options_are_checked(cube):
+    sim = cube
+    with pytest.raises(ValueError, match="style"):
+        Renderer(sim, W, H, style="wireframe")
+    with pytest.raises(ValueError, match="width"):
+        Renderer(sim, 0, H)
+    with pytest.raises(ValueError, match="fov"):
+        Renderer(sim, W, H, camera={"position": (1, 1, 1), "lookat": (0, 0, 0), "fov": 200})
+    with pytest.raises(ValueError, match="mass_colors"):
+        Renderer(sim, W, H, mass_colors=np.zeros((3, 3)))
+    with Renderer(sim, 64, 48, fragment_of_atom={0: 5}) as r:
+        img = r.render(sim, mass_colors=np.tile([1.0, 0.0, 0.0], (8, 1)))
+        assert img.shape == (48, 64, 3)
+        assert r.render(sim, fragments=[[0]]).shape == (48, 64, 3)
+    with pytest.raises(ValueError, match="color_by"):
+        Renderer(sim, W, H, color_by="mass")
+    with pytest.raises(RuntimeError, match="closed"):
+        r.render(sim)
+    # GGUI holds one window per process: same-size renderers share it, another size must wait
+    with Renderer(sim, 64, 48) as a:
+        with Renderer(sim, 64, 48, style="solid") as b_:
+            assert a.render(sim).shape == b_.render(sim).shape == (48, 64, 3)
+        with pytest.raises(RuntimeError, match="one window per process"):
+            Renderer(sim, 80, 60)
+        assert a.render(sim).shape == (48, 64, 3)
+    with Renderer(sim, 80, 60) as c:
+        assert c.render(sim).shape == (60, 80, 3)
