@@ -79,7 +79,7 @@ def main(argv=None) -> int:
     ax.set_xlabel("d / d0")
     ax.set_ylabel("force along u (N, > 0 repulsive)")
     ax.set_title("Cement link profile: 1 buffer, 2 cohesion, 3 small repulsion, 4 free")
-    ax.legend(loc="upper right")
+    ax.legend(loc="lower right")
     png = os.path.join(a.out, "profile.png")
     fig.savefig(png + ".partial.png")
     os.replace(png + ".partial.png", png)
