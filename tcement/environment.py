@@ -243,6 +243,7 @@ class Environment:
         cell_count, cell_items, build_pos = self.cell_count, self.cell_items, self.build_pos
         nbr_list, nbr_count, ncap = self.nbr_list, self.nbr_count, self.list_capacity
         radius, atom = self.radius, self.model.mass_atom
+        X = self.state.X
         flags, maxes = self.flags, self.maxes
         has_contacts = self.has_contacts
 
@@ -258,13 +259,13 @@ class Environment:
         self.cell_of = cell_of
 
         @ti.kernel
-        def build(x: ti.template()):
+        def build(bx: ti.i32):
             for c in range(ncell):
                 cell_count[c] = 0
             for i in range(n):
-                build_pos[i] = x[i]
+                build_pos[i] = X[bx, i]
                 if collide[i] != 0 and is_big[i] == 0:
-                    cc = cell_of(x[i])
+                    cc = cell_of(X[bx, i])
                     c = (cc[0] * ny + cc[1]) * nz + cc[2]
                     slot = ti.atomic_add(cell_count[c], 1)
                     if slot < cap:
@@ -285,7 +286,7 @@ class Environment:
             for i in range(n):
                 cnt = 0
                 if collide[i] != 0 and is_big[i] == 0:
-                    xi = x[i]
+                    xi = X[bx, i]
                     cc = cell_of(xi)
                     ai = atom[i]
                     for o in range(27):
@@ -296,7 +297,7 @@ class Environment:
                             for s in range(m):
                                 j = cell_items[c * cap + s]
                                 if j != i and atom[j] != ai:
-                                    dx = xi - x[j]
+                                    dx = xi - X[bx, j]
                                     rr = radius[i] + radius[j] + params[13]
                                     if dx.dot(dx) < rr * rr:
                                         if cnt < ncap:
@@ -316,14 +317,14 @@ class Environment:
                 nbr_count[i] = cnt
 
         @ti.kernel
-        def measure(x: ti.template(), xp: ti.template()):
+        def measure(bc: ti.i32, bp: ti.i32):
             for _ in range(1):
                 maxes[0] = 0.0
                 maxes[1] = 0.0
             for i in range(n):
                 if collide[i] != 0 and is_big[i] == 0:
-                    d = (x[i] - build_pos[i]).norm()
-                    s = (x[i] - xp[i]).norm()
+                    d = (X[bc, i] - build_pos[i]).norm()
+                    s = (X[bc, i] - X[bp, i]).norm()
                     ti.atomic_max(maxes[0], d)
                     ti.atomic_max(maxes[1], s)
 
@@ -336,7 +337,7 @@ class Environment:
         (``want``, or 1 when masses move fast). Returns None when a cell overflowed."""
         if not self.has_contacts:
             return want
-        x, xp = state.x_cur, state.x_prev
+        x, xp = state.b_cur, state.b_prev
         budget = 0.5 * self.builder.collisions.skin
         self._measure(x, xp)
         dmax, smax = (float(v) for v in self.maxes.to_numpy())
@@ -353,7 +354,9 @@ class Environment:
             if self.flags.to_numpy()[0] != 0:
                 self.flags[0] = 0
                 return None
-        return want if 2.0 * want * smax <= budget else 1
+        if 2.0 * want * smax <= budget:
+            return want
+        return max(1, int(budget / (2.0 * smax)))
 
     # ------------------------------------------------------------------ forces (Taichi funcs)
     def make_funcs(self, model, state):
@@ -364,6 +367,7 @@ class Environment:
         cell_count, cell_items, build_pos, flags = self.cell_count, self.cell_items, self.build_pos, self.flags
         start, e_nbr, e_type, e_link = model.csr_start, model.entry_nbr, model.entry_type, model.entry_link
         lstate = state.link_state
+        X = state.X
         ak, az, apos = self.anchor_k, self.anchor_z, self.anchor_pos
         has_ground, has_friction = self.has_ground, self.has_friction
         has_contacts, has_anchor = self.has_contacts, self.has_anchor
@@ -379,11 +383,11 @@ class Environment:
         is_big, big_list, nbig = self.is_big, self.big_list, self.nbig
 
         @ti.func
-        def is_contact(i, j, xi, x: ti.template()):
+        def is_contact(i, j, xi, bc):
             """True when j touches i: other atom, closer than r_i + r_j, no intact cement."""
             ok = False
             if j != i and atom[j] != atom[i] and collide[j] != 0:
-                dx = xi - x[j]
+                dx = xi - X[bc, j]
                 rr = radius[i] + radius[j]
                 if dx.dot(dx) < rr * rr:
                     ok = True
@@ -395,13 +399,13 @@ class Environment:
             return ok
 
         @ti.func
-        def contact_force(i, j, xi, xpi, x: ti.template(), xp: ti.template(), inv_t):
-            dx = xi - x[j]
+        def contact_force(i, j, xi, xpi, bc, bp, inv_t):
+            dx = xi - X[bc, j]
             d = ti.sqrt(dx.dot(dx))
             rr = radius[i] + radius[j]
             fs = params[5] * (rr - d)
             if ti.static(contact_damped):
-                dpx = xpi - xp[j]
+                dpx = xpi - X[bp, j]
                 fs -= params[6] * (d - ti.sqrt(dpx.dot(dpx))) * inv_t
             out = ti.Vector([0.0, 0.0, 0.0], dt=R)
             if d > 0.0:
@@ -409,7 +413,7 @@ class Environment:
             return out
 
         @ti.func
-        def env_force(i, xi, xpi, x: ti.template(), xp: ti.template()):
+        def env_force(i, xi, xpi, bc, bp):
             """Force on mass i (N) from ground bumper, anchors and contacts; w = normal force."""
             f = ti.Vector([0.0, 0.0, 0.0], dt=R)
             fn = ti.cast(0.0, R)
@@ -429,24 +433,24 @@ class Environment:
                     # scan over all masses. "Big" masses (the bob) are checked every step.
                     if ti.static(brute):
                         for j in range(n_all):
-                            if is_contact(i, j, xi, x):
-                                f += contact_force(i, j, xi, xpi, x, xp, inv_t)
+                            if is_contact(i, j, xi, bc):
+                                f += contact_force(i, j, xi, xpi, bc, bp, inv_t)
                     elif is_big[i] != 0:
                         for j in range(n_all):
-                            if is_contact(i, j, xi, x):
-                                f += contact_force(i, j, xi, xpi, x, xp, inv_t)
+                            if is_contact(i, j, xi, bc):
+                                f += contact_force(i, j, xi, xpi, bc, bp, inv_t)
                     else:
                         if (xi - build_pos[i]).norm_sqr() > params[7] * params[7]:
                             flags[1] = 1
                         base = i * ncap
                         for a in range(nbr_count[i]):
                             j = nbr_list[base + a]
-                            if is_contact(i, j, xi, x):
-                                f += contact_force(i, j, xi, xpi, x, xp, inv_t)
+                            if is_contact(i, j, xi, bc):
+                                f += contact_force(i, j, xi, xpi, bc, bp, inv_t)
                         for bb in range(nbig):
                             j = big_list[bb]
-                            if is_contact(i, j, xi, x):
-                                f += contact_force(i, j, xi, xpi, x, xp, inv_t)
+                            if is_contact(i, j, xi, bc):
+                                f += contact_force(i, j, xi, xpi, bc, bp, inv_t)
             return ti.Vector([f[0], f[1], f[2], fn])
 
         @ti.func

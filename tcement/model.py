@@ -148,7 +148,9 @@ class State:
     def __init__(self, model: Model, positions: np.ndarray, velocities: np.ndarray, dt: float):
         R = model.real
         fb = ti.FieldsBuilder()
-        self.x = [_field(fb, R, model.n, 3) for _ in range(3)]
+        # X[b, i]: buffer b (0..2) of mass i; the roles X(n-1), X(n), X(n+1) rotate by index.
+        self.X = ti.Vector.field(3, dtype=R)
+        fb.dense(ti.ij, (3, max(int(model.n), 1))).place(self.X)
         nl = max(model.nl, 1)
         self.link_state = _field(fb, ti.i32, nl)
         self.link_break_step = _field(fb, ti.i32, nl)
@@ -163,27 +165,24 @@ class State:
         self.set(positions, positions - velocities * dt)
 
     @property
-    def x_cur(self):
-        return self.x[self.cur % 3]
+    def b_cur(self) -> int:
+        return self.cur % 3
 
     @property
-    def x_prev(self):
-        return self.x[(self.cur - 1) % 3]
-
-    def _read(self, f) -> np.ndarray:
-        return f.to_numpy().astype(np.float64)[: self.n]
+    def b_prev(self) -> int:
+        return (self.cur - 1) % 3
 
     def positions(self) -> np.ndarray:
-        return self._read(self.x_cur)
+        return self.X.to_numpy()[self.b_cur, : self.n].astype(np.float64)
 
     def previous_positions(self) -> np.ndarray:
-        return self._read(self.x_prev)
+        return self.X.to_numpy()[self.b_prev, : self.n].astype(np.float64)
 
     def set(self, x_now: np.ndarray, x_prev: np.ndarray) -> None:
-        for f, arr in ((self.x_cur, x_now), (self.x_prev, x_prev)):
-            buf = f.to_numpy()
-            buf[: self.n] = arr
-            f.from_numpy(buf)
+        buf = self.X.to_numpy()
+        buf[self.b_cur, : self.n] = x_now
+        buf[self.b_prev, : self.n] = x_prev
+        self.X.from_numpy(buf)
 
     def destroy(self) -> None:
         if self._tree is not None:

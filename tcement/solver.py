@@ -27,7 +27,9 @@ class Solver:
         self.model = model
         self.state = state
         self.dt = float(dt)
-        self.fused = max(3, 3 * int(round(max(int(substeps), 3) / 3)))
+        if int(substeps) < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps!r}")
+        self.fused = int(substeps)
         self.builder = builder
         self.env = make_environment(builder, model, state, dt) if builder is not None else None
         self._build()
@@ -86,6 +88,7 @@ class Solver:
         c_kc, c_kr, c_dpeak, c_dbreak, c_dfree = (M.link_kc, M.link_kr, M.link_dpeak,
                                                    M.link_dbreak, M.link_dfree)
         lstate, lstep, lpos = S.link_state, S.link_break_step, S.link_break_pos
+        X = S.X
         blowup = S.blowup
 
         @ti.func
@@ -132,27 +135,27 @@ class Solver:
             return fs
 
         @ti.func
-        def substep(xp: ti.template(), x: ti.template(), xn: ti.template(), step: ti.i32):
+        def substep(bp, bc, bn, step):
             for i in range(n):
                 cT2, cinvT = consts[1], consts[2]
                 g_vec = ti.Vector([consts[3], consts[4], consts[5]])
                 cmed = consts[6]
-                xi = x[i]
+                xi = X[bc, i]
                 if mass_fixed[i] != 0:
-                    xn[i] = xi
+                    X[bn, i] = xi
                 else:
-                    xpi = xp[i]
+                    xpi = X[bp, i]
                     f = ti.Vector([0.0, 0.0, 0.0], dt=R)
                     if ti.static(has_links):
                         for e in range(start[i], start[i + 1]):
                             j = e_nbr[e]
-                            xj = x[j]
+                            xj = X[bc, j]
                             dx = xi - xj
                             d = ti.sqrt(dx.dot(dx))
                             dp = ti.cast(0.0, R)
                             if ti.static(has_damp):
                                 if e_z[e] != 0.0:
-                                    dpx = xpi - xp[j]
+                                    dpx = xpi - X[bp, j]
                                     dp = ti.sqrt(dpx.dot(dpx))
                             t = single_code
                             if ti.static(not single_type):
@@ -162,7 +165,7 @@ class Solver:
                                 f += (fs / d) * dx
                     fn = ti.cast(0.0, R)
                     if ti.static(has_env):
-                        fe = env_force(i, xi, xpi, x, xp)
+                        fe = env_force(i, xi, xpi, bc, bp)
                         f += ti.Vector([fe[0], fe[1], fe[2]])
                         fn = fe[3]
                     acc = f * mass_inv[i] + g_vec
@@ -171,32 +174,27 @@ class Solver:
                     xnew = 2.0 * xi - xpi + cT2 * acc
                     if ti.static(has_env):
                         xnew = env_finish(i, xi, xnew, fn, cT2)
-                    xn[i] = xnew
+                    X[bn, i] = xnew
                     if not (xnew.dot(xnew) < lim2):
                         ti.atomic_min(blowup[None], ti.cast(step, ti.i64) * n + i)
 
         fused = self.fused
 
         @ti.kernel
-        def advance_fused(xa: ti.template(), xb: ti.template(), xc: ti.template(), step0: ti.i32):
+        def advance_fused(b0: ti.i32, step0: ti.i32):
             for s in ti.static(range(fused)):
-                if ti.static(s % 3 == 0):
-                    substep(xa, xb, xc, step0 + s)
-                if ti.static(s % 3 == 1):
-                    substep(xb, xc, xa, step0 + s)
-                if ti.static(s % 3 == 2):
-                    substep(xc, xa, xb, step0 + s)
+                substep((b0 + s) % 3, (b0 + s + 1) % 3, (b0 + s + 2) % 3, step0 + s)
 
         @ti.kernel
-        def advance_one(xp: ti.template(), x: ti.template(), xn: ti.template(), step0: ti.i32):
-            substep(xp, x, xn, step0)
+        def advance_one(b0: ti.i32, step0: ti.i32):
+            substep(b0, (b0 + 1) % 3, (b0 + 2) % 3, step0)
 
         self._advance_fused = advance_fused
         self._advance_one = advance_one
 
     # ------------------------------------------------------------------ stepping
     def _plan(self, want: int) -> int:
-        """Steps the next launch may fuse (rebuilding the collision grid when needed)."""
+        """Steps that may run before the next check (rebuilding the collision grid if needed)."""
         if self.env is None or not self.env.active:
             return want
         while True:
@@ -206,20 +204,24 @@ class Solver:
             self._grow_grid()
 
     def advance(self, nsteps: int) -> None:
-        """Advance ``nsteps`` steps. Positions stay on the device."""
+        """Advance ``nsteps`` steps. Positions stay on the device. Steps run ``fused`` per launch;
+        when masses move too fast for a fused launch between two grid checks, the safe number of
+        single-step launches runs before the next check."""
         S = self.state
         done = 0
         while done < nsteps:
             left = nsteps - done
-            xp, x, xn = S.x[(S.cur - 1) % 3], S.x[S.cur % 3], S.x[(S.cur + 1) % 3]
-            k = self._plan(self.fused if left >= self.fused else 1)
+            k = self._plan(min(self.fused, left) if left >= self.fused else left)
+            k = max(1, min(k, left))
             if k == self.fused:
-                self._advance_fused(xp, x, xn, S.step)
+                self._advance_fused(S.b_prev, S.step)
+                S.cur = (S.cur + k) % 3
+                S.step += k
             else:
-                k = 1
-                self._advance_one(xp, x, xn, S.step)
-            S.cur = (S.cur + k) % 3
-            S.step += k
+                for _ in range(k):
+                    self._advance_one(S.b_prev, S.step)
+                    S.cur = (S.cur + 1) % 3
+                    S.step += 1
             done += k
             if S.blowup[None] != np.iinfo(np.int64).max:
                 return
