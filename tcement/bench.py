@@ -1,99 +1,271 @@
 """Benchmarks (``python -m tcement.bench`` / ``tcement bench``). Not tests: nothing here asserts.
 
-``core``: the reference lattice of the performance targets (spacing 1 cm, 10 g masses,
-k = 1000 N/m, undamped, no gravity, T = 1e-4 s, axis + body-diagonal links), 10x10x16 and
-40x40x40, f32 and f64, 1 and 2 threads. Reports steps/s, mass-steps/s and link-steps/s
-(each link counted once per step).
+Sections (each case runs in a fresh subprocess: one Taichi init per thread count, and a clean
+peak-memory reading):
+
+``core``       the reference lattice of the performance targets (spacing 1 cm, 10 g masses,
+               k = 1000 N/m, undamped, no gravity, T = 1e-4 s, axis + body-diagonal links),
+               10x10x16 and 40x40x40, f32 and f64, 1 and 2 threads.
+``scaling``    the same lattice from 10^3 to 10^6 masses, contacts off and on (cubes of 5^3
+               masses as separate atoms), f32 and f64, 1 and 2 threads; cost per mass-step and
+               peak memory per mass; a log-log plot.
+``precision``  speed against error: each step size from the stability bound down by factors of 2
+               and each precision, against a float64 reference at a step 4x smaller than the
+               smallest, for a smooth elastic scene (convergence order printed) and a fracture
+               scene (broken links and fragments).
+``scenes``     every paper scene of configs/*.yaml (when tcement.config / tcement.scenes import)
+               and the built-in 1,563-mass stand-ins, at their configured step: real-time factor.
+``all``        (default) all four, then the report.
+``pile``       the 1,563-mass pile with contacts on and off (prints only).
+
+Options (every section): ``--quick`` (small sizes, short times: a smoke run of ~1.5 min),
+``--seconds S`` (measuring time per throughput case), ``--out DIR`` (default renders/bench),
+``--no-write``; ``all --skip scaling,...``; per section ``--sizes``, ``--precisions``,
+``--threads``; ``scaling --collisions off,on``; ``precision --scenes``, ``--duration``;
+``scenes --configs DIR|GLOB``. A full run is about 10-13 minutes on 2 cores.
+
+Writes ``<out>/bench.json`` (machine + one row per measurement; sections run now replace their
+old rows, others are kept), ``<out>/report.md`` (tables, targets next to the measured values)
+and plots in ``<out>/`` (default ``renders/bench``). Rates count each link once per step.
 """
 
 from __future__ import annotations
 
 import argparse
+import glob
 import json
 import os
 import platform
 import subprocess
 import sys
 import time
+from pathlib import Path
 
-import numpy as np
+from .bench_cases import build_pile  # noqa: F401  (kept for callers of tcement.bench.build_pile)
 
 LATTICES = {"small": (10, 10, 16), "large": (40, 40, 40)}
+SCALING = {"1e3": (10, 10, 10), "1e4": (20, 20, 25), "1e5": (40, 50, 50), "1e6": (100, 100, 100)}
+MARK = "BENCH_JSON "
+SECTIONS = ("core", "scaling", "precision", "scenes")
+DEFAULT_OUT = os.path.join("renders", "bench")
+
+# What one full run does (and what --quick shrinks it to).
+FULL = {
+    "core": {"sizes": ["small", "large"], "precisions": ["f32", "f64"], "threads": [1, 2], "seconds": 2.0},
+    "scaling": {"sizes": list(SCALING), "precisions": ["f32", "f64"], "threads": [1, 2],
+                "collisions": [False, True], "seconds": 1.5},
+    "precision": {"scenes": ["elastic", "fracture"], "n_dt": {"elastic": 5, "fracture": 4},
+                  "precisions": ["f32", "f64"], "threads": 2, "durations": {}},
+    "scenes": {"seconds": 3.0, "standins": ["hexwall_standin_1563", "pile_1563_contacts", "pile_1563_nocontacts"],
+               "overrides": []},
+}
+QUICK = {
+    "core": {"sizes": ["small"], "precisions": ["f32", "f64"], "threads": [2], "seconds": 0.3},
+    "scaling": {"sizes": ["1e3", "1e4"], "precisions": ["f32"], "threads": [2], "collisions": [False, True],
+                "seconds": 0.3},
+    "precision": {"scenes": ["elastic", "fracture"], "n_dt": 3, "precisions": ["f32", "f64"], "threads": 2,
+                  "durations": {"elastic": 0.05, "fracture": 0.02}, "fracture_precisions": ["f64"]},
+    "scenes": {"seconds": 0.3, "standins": ["hexwall_standin_1563"], "overrides": ["simulation.settle_time=0"]},
+}
 
 
+# --------------------------------------------------------------------------- in-process cases (old API)
 def run_core_case(size: str, precision: str, threads: int, seconds: float = 2.0) -> dict:
-    """One measurement in this process (Taichi initialised with ``threads``)."""
-    import tcement as tc
-    from tcement.lattice import cubic_lattice
+    """One reference-lattice measurement in this process (Taichi initialised with ``threads``)."""
+    from .bench_cases import lattice_case
 
-    pos, pairs = cubic_lattice(*LATTICES[size])
-    b = tc.SceneBuilder(gravity=(0.0, 0.0, 0.0))
-    b.add_masses(pos, 0.01)
-    b.add_links(pairs, tc.ViscoElastic(stiffness=1000.0, damping=0.0))
-    rng = np.random.default_rng(0)
-    b.set_positions(np.arange(len(pos)), pos + rng.normal(0, 1e-4, pos.shape))
-    sim = b.finalize(dt=1e-4, precision=precision, threads=threads)
-    t0 = time.perf_counter()
-    sim.step(sim.solver.fused * 3)  # compile + warm up
-    compile_s = time.perf_counter() - t0
-    n = sim.solver.fused * 10
-    steps = 0
-    t0 = time.perf_counter()
-    while True:
-        sim.step(n)
-        steps += n
-        el = time.perf_counter() - t0
-        if el > seconds:
-            break
-    sim.positions()  # sync
-    el = time.perf_counter() - t0
-    sps = steps / el
-    return {
-        "case": f"core_{size}", "masses": int(len(pos)), "links": int(len(pairs)),
-        "precision": precision, "threads": threads, "dt": 1e-4, "steps": steps,
-        "wall_s": el, "compile_s": compile_s, "steps_per_s": sps,
-        "mass_steps_per_s": sps * len(pos), "link_steps_per_s": sps * len(pairs),
-    }
-
-
-def build_pile(collisions: bool, precision: str = "f32"):
-    """30 triple hexagonal atoms side by side in 3 layers on the ground + a pendulum: 1,563 masses
-    (the hexa wall's count). Contacts between atoms with ``collisions``; ground always."""
-    import tcement as tc
-
-    atom = tc.atoms.hex_triple()
-    ext = atom.positions.max(0) - atom.positions.min(0)
-    b = tc.SceneBuilder(gravity=(0.0, 0.0, -9.81), medium_damping=0.01)
-    mesh = atom.mesh
-    for k in range(30):
-        i, j, l = k % 5, (k // 5) % 2, k // 10
-        b.add_atom(atom, position=(i * (ext[0] + mesh), j * (ext[1] + mesh), 0.005 + l * (ext[2] + mesh)))
-    b.add_ground(height=0.0, stiffness=2e4, damping=2.0)
-    if collisions:
-        b.enable_collisions(tc.ViscoElasticBuffer(stiffness=1e4, threshold=0.01, damping=1.0))
-    b.add_pendulum(pivot=(0.0, -0.3, 0.5), bob_mass=5.0, length=0.45, angle=0.5, plane="yz", bob_radius=0.02)
-    return b
+    return lattice_case(LATTICES[size], precision, threads, collisions=False, seconds=seconds, case=f"core_{size}")
 
 
 def run_pile_case(collisions: bool, precision: str, threads: int, seconds: float = 3.0) -> dict:
-    b = build_pile(collisions, precision)
-    dt = 0.9 * b.max_stable_dt()
-    sim = b.finalize(dt=dt, precision=precision, threads=threads)
+    from .bench_cases import scene_case
+
+    row = scene_case("pile_1563_contacts" if collisions else "pile_1563_nocontacts", threads=threads,
+                     seconds=seconds, precision=precision)
+    row["case"] = "pile_1563_" + ("contacts" if collisions else "nocontacts")
+    return row
+
+
+def _run_spec(spec: dict):
+    """Run one case spec in this process (the body of the ``_case`` subprocess)."""
+    from . import bench_cases as bc
+
+    kind = spec["kind"]
+    if kind == "lattice":
+        return bc.lattice_case(spec["shape"], spec["precision"], spec["threads"], spec["collisions"],
+                               spec["seconds"], case=spec.get("case"))
+    if kind == "scene":
+        return bc.scene_case(spec["source"], threads=spec.get("threads"), seconds=spec["seconds"],
+                             precision=spec.get("precision"), overrides=spec.get("overrides", ()))
+    if kind == "wp":
+        return bc.work_precision(spec["scene"], n_dt=spec["n_dt"], precisions=spec["precisions"],
+                                 threads=spec["threads"], duration=spec.get("duration"))
+    raise ValueError(f"unknown case kind {kind!r}")
+
+
+# --------------------------------------------------------------------------- subprocesses
+def run_subprocess(spec: dict, timeout: float = 900.0):
+    """Run ``spec`` in a fresh interpreter; returns its result, or a dict with ``failed``."""
+    cmd = [sys.executable, "-m", "tcement.bench", "_case", json.dumps(spec)]
+    env = dict(os.environ)
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
     t0 = time.perf_counter()
-    sim.step(sim.solver.fused * 3)
-    compile_s = time.perf_counter() - t0
-    steps = 0
-    t0 = time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        sim.step(sim.solver.fused * 20)
-        steps += sim.solver.fused * 20
-    sim.positions()
-    el = time.perf_counter() - t0
-    sps = steps / el
-    return {"case": "pile_1563_" + ("contacts" if collisions else "nocontacts"), "masses": sim.mass_count,
-            "links": sim.link_count, "precision": precision, "threads": threads, "dt": dt, "steps": steps,
-            "wall_s": el, "compile_s": compile_s, "steps_per_s": sps, "mass_steps_per_s": sps * sim.mass_count,
-            "link_steps_per_s": sps * sim.link_count, "realtime_factor": sps * dt, **sim.stats()}
+    try:
+        out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+    except subprocess.TimeoutExpired:
+        return {"failed": f"timed out after {timeout:.0f} s", "spec": spec}
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith(MARK)]
+    if out.returncode != 0 or not lines:
+        tail = (out.stderr or out.stdout).strip().splitlines()[-6:]
+        return {"failed": f"exit {out.returncode}: " + " | ".join(tail), "spec": spec}
+    res = json.loads(lines[-1][len(MARK):])
+    if isinstance(res, dict):
+        res["process_s"] = time.perf_counter() - t0
+    return res
+
+
+def _failed_row(section: str, spec: dict, res: dict) -> dict:
+    case = spec.get("case") or spec.get("source") or spec.get("scene") or spec.get("kind")
+    print(f"  FAILED {case}: {res['failed']}", flush=True)
+    return {"section": section, "case": str(case), "failed": res["failed"], "spec": spec, "masses": None,
+            "links": None, "precision": spec.get("precision"), "threads": spec.get("threads"), "dt": None,
+            "steps_per_s": None, "link_steps_per_s": None}
+
+
+def _m(v) -> str:
+    return f"{v / 1e6:7.1f} M" if v is not None else "   n/a"
+
+
+# --------------------------------------------------------------------------- sections
+def core(seconds: float = 2.0, sizes=("small", "large"), precisions=("f32", "f64"), threads=(1, 2)):
+    """Every core case in a fresh subprocess."""
+    rows = []
+    for size in sizes:
+        for prec in precisions:
+            for th in threads:
+                spec = {"kind": "lattice", "shape": list(LATTICES[size]), "precision": prec, "threads": int(th),
+                        "collisions": False, "seconds": float(seconds), "case": f"core_{size}"}
+                res = run_subprocess(spec)
+                if "failed" in res:
+                    rows.append(_failed_row("core", spec, res))
+                    continue
+                res["section"] = "core"
+                rows.append(res)
+                print(f"{res['case']:11s} {res['masses']:7d} masses {res['links']:7d} links {prec} "
+                      f"{th} thr: {res['steps_per_s']:10.0f} steps/s {_m(res['link_steps_per_s'])} link-steps/s "
+                      f"{_m(res['mass_steps_per_s'])} mass-steps/s", flush=True)
+    return rows
+
+
+def scaling(seconds: float = 1.5, sizes=tuple(SCALING), precisions=("f32", "f64"), threads=(1, 2),
+            collisions=(False, True)):
+    rows = []
+    for size in sizes:
+        shape = SCALING[size]
+        for coll in collisions:
+            for prec in precisions:
+                for th in threads:
+                    spec = {"kind": "lattice", "shape": list(shape), "precision": prec, "threads": int(th),
+                            "collisions": bool(coll), "seconds": float(seconds),
+                            "case": f"scaling_{size}_{'contacts' if coll else 'nocontacts'}"}
+                    res = run_subprocess(spec)
+                    if "failed" in res:
+                        rows.append(_failed_row("scaling", spec, res))
+                        continue
+                    res["section"] = "scaling"
+                    rows.append(res)
+                    print(f"{res['case']:24s} {res['masses']:8d} masses {prec} {th} thr: "
+                          f"{res['steps_per_s']:9.1f} steps/s {_m(res['link_steps_per_s'])} link-steps/s "
+                          f"{res['ns_per_mass_step']:6.2f} ns/mass-step {res['bytes_per_mass']:7.0f} B/mass "
+                          f"rebuilds {res['grid_rebuilds']}", flush=True)
+    return rows
+
+
+def precision(scenes=("elastic", "fracture"), n_dt=5, precisions=("f32", "f64"), threads: int = 2,
+              durations=None, fracture_precisions=None):
+    """Work-precision suites (one subprocess per scene). ``n_dt``: step sizes per scene (an int,
+    or a dict scene -> int). Returns (rows, summary)."""
+    rows, summary = [], {}
+    for scene in scenes:
+        precs = list(fracture_precisions) if (scene == "fracture" and fracture_precisions) else list(precisions)
+        nd = n_dt.get(scene, 4) if isinstance(n_dt, dict) else n_dt
+        spec = {"kind": "wp", "scene": scene, "n_dt": int(nd), "precisions": precs, "threads": threads,
+                "duration": (durations or {}).get(scene)}
+        res = run_subprocess(spec)
+        if "failed" in res:
+            rows.append(_failed_row("precision", spec, res))
+            continue
+        for r in res["rows"]:
+            r["section"] = "precision"
+        rows.extend(res["rows"])
+        summary[scene] = {"order": res["order"], "dts": res["dts"], "ref_dt": res["ref_dt"],
+                          "elastic_samples": res["elastic_samples"], "samples": res["samples"]}
+        print_wp(res["rows"], res["order"], scene)
+    return rows, summary
+
+
+def print_wp(rows, order, scene) -> None:
+    ref = next(r for r in rows if r["role"] == "reference")
+    print(f"work-precision '{scene}': {ref['masses']} masses, {ref['sim_time']:.4g} s simulated, stability bound "
+          f"{ref['stability_dt']:.4g} s, reference f64 dt={ref['dt']:.4g} s (broken {ref['broken_links']}, "
+          f"fragments {ref['fragments']})", flush=True)
+    for r in rows:
+        if r["role"] != "measure":
+            continue
+        e = r["error"]
+        print(f"  {r['precision']} dt={r['dt']:.4g} s ({r['dt_over_bound']:.4g} bound): "
+              f"{r['wall_per_sim_s']:8.3f} wall s per simulated s, pos err {e['position']:.3e} atom, "
+              f"energy err {e['energy']:.3e}, broken {e['broken_links']} (ref {e['broken_links_ref']}), "
+              f"fragments {e['fragments']} (ref {e['fragments_ref']})", flush=True)
+    for prec, o in order.items():
+        txt = ", ".join("n/a" if v is None else f"{v:.2f}" for v in o)
+        print(f"  observed convergence order ({scene}, {prec}, position, log2 of successive error ratios): {txt}",
+              flush=True)
+
+
+def find_configs(pattern: str | None = None) -> list:
+    """configs/*.yaml next to the working directory or the package."""
+    if pattern:
+        p = Path(pattern)
+        return sorted(glob.glob(str(p / "*.yaml"))) if p.is_dir() else sorted(glob.glob(pattern))
+    for root in (Path.cwd(), Path(__file__).resolve().parent.parent):
+        found = sorted(glob.glob(str(root / "configs" / "*.yaml")))
+        if found:
+            return found
+    return []
+
+
+def scenes(seconds: float = 3.0, configs=None, standins=("hexwall_standin_1563",), threads=None, overrides=()):
+    """Every config scene (when the config/scenes modules import) and the stand-ins."""
+    rows, notes = [], []
+    paths = find_configs(configs) if configs != "" else []
+    if paths:
+        try:
+            from .config import load_config  # noqa: F401
+            from .scenes import build_scene  # noqa: F401
+        except Exception as e:  # another engineer's module, possibly unfinished
+            notes.append(f"config scenes skipped: tcement.config / tcement.scenes do not import ({e!r})")
+            paths = []
+    else:
+        notes.append("no configs/*.yaml found: only the built-in stand-ins were measured")
+    for src in list(paths) + list(standins):
+        spec = {"kind": "scene", "source": src, "threads": threads, "seconds": float(seconds),
+                "overrides": list(overrides) if src in paths else []}
+        res = run_subprocess(spec)
+        if "failed" in res and spec["overrides"]:
+            spec["overrides"] = []
+            res = run_subprocess(spec)
+        if "failed" in res:
+            rows.append(_failed_row("scenes", spec, res))
+            continue
+        res["section"] = "scenes"
+        rows.append(res)
+        print(f"{res['case']:32s} {res['masses']:6d} masses {res['links']:6d} links {res['precision']} "
+              f"{res['threads']} thr dt={res['dt']:.3g} s: {res['steps_per_s']:8.0f} steps/s "
+              f"real-time x{res['realtime_factor']:.2f} rebuilds {res['grid_rebuilds']}", flush=True)
+    for n in notes:
+        print("  note:", n, flush=True)
+    return rows, notes
 
 
 def pile(seconds: float = 3.0, precisions=("f32",), threads=(2,)):
@@ -101,9 +273,13 @@ def pile(seconds: float = 3.0, precisions=("f32",), threads=(2,)):
     for coll in (True, False):
         for prec in precisions:
             for th in threads:
-                out = subprocess.run([sys.executable, "-m", "tcement.bench", "_pile_case", str(int(coll)), prec,
-                                      str(th), str(seconds)], capture_output=True, text=True, check=True)
-                row = json.loads(out.stdout.strip().splitlines()[-1])
+                spec = {"kind": "scene", "source": "pile_1563_contacts" if coll else "pile_1563_nocontacts",
+                        "threads": int(th), "seconds": float(seconds), "precision": prec}
+                row = run_subprocess(spec)
+                if "failed" in row:
+                    print(f"  FAILED: {row['failed']}", flush=True)
+                    continue
+                row["case"] = "pile_1563_" + ("contacts" if coll else "nocontacts")
                 rows.append(row)
                 print(f"{row['case']:22s} {row['masses']} masses {prec} {th} thr: {row['steps_per_s']:8.0f} steps/s "
                       f"dt={row['dt']:.3g} s real-time x{row['realtime_factor']:.2f} "
@@ -111,43 +287,144 @@ def pile(seconds: float = 3.0, precisions=("f32",), threads=(2,)):
     return rows
 
 
-def core(seconds: float = 2.0, sizes=("small", "large"), precisions=("f32", "f64"), threads=(1, 2)):
-    """Run every core case in a fresh subprocess (one Taichi init per thread count)."""
-    rows = []
-    for size in sizes:
-        for prec in precisions:
-            for th in threads:
-                out = subprocess.run(
-                    [sys.executable, "-m", "tcement.bench", "_core_case", size, prec, str(th), str(seconds)],
-                    capture_output=True, text=True, check=True)
-                row = json.loads(out.stdout.strip().splitlines()[-1])
-                rows.append(row)
-                print(f"{row['case']:11s} {row['masses']:7d} masses {row['links']:7d} links {prec} "
-                      f"{th} thr: {row['steps_per_s']:10.0f} steps/s "
-                      f"{row['link_steps_per_s'] / 1e6:7.1f} M link-steps/s "
-                      f"{row['mass_steps_per_s'] / 1e6:7.1f} M mass-steps/s", flush=True)
-    return rows
+# --------------------------------------------------------------------------- machine, files
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _version(pkg: str) -> str | None:
+    try:
+        from importlib.metadata import version
+
+        return version(pkg)
+    except Exception:
+        return None
+
+
+def _git() -> dict:
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+                              timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=10).stdout.strip() != ""
+        return {"commit": head or None, "dirty": dirty}
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
 
 
 def machine() -> dict:
-    return {"machine": platform.machine(), "processor": platform.processor(), "cpus": os.cpu_count(),
-            "python": platform.python_version(), "date": time.strftime("%Y-%m-%d")}
+    try:
+        affinity = len(os.sched_getaffinity(0))
+    except AttributeError:
+        affinity = os.cpu_count()
+    try:
+        load = list(os.getloadavg())
+    except OSError:
+        load = None
+    try:
+        mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError):
+        mem = None
+    from . import __version__
+
+    return {"date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "cpu": _cpu_model(), "cores": os.cpu_count(),
+            "cores_available": affinity, "memory_bytes": mem, "machine": platform.machine(),
+            "system": platform.platform(), "python": platform.python_version(), "taichi": _version("taichi"),
+            "numpy": _version("numpy"), "tcement": __version__, "git": _git(), "loadavg_start": load,
+            "processor": platform.processor(), "cpus": os.cpu_count()}
 
 
-def main(argv=None) -> int:
+def merge_and_write(out: str, new_rows: list, sections_run: list, summary: dict, notes: list, quick: bool,
+                    mach: dict) -> dict:
+    """Merge into ``out/bench.json`` (rows of the sections run now replace the old ones), then
+    write report.md and the plots. Returns the data written."""
+    from .bench_report import write_plots, write_report
+
+    os.makedirs(out, exist_ok=True)
+    path = os.path.join(out, "bench.json")
+    old = {}
+    if os.path.exists(path):
+        try:
+            with open(path) as fh:
+                old = json.load(fh)
+        except (OSError, ValueError):
+            old = {}
+    rows = [r for r in old.get("rows", []) if r.get("section") not in sections_run] + list(new_rows)
+    sec = dict(old.get("sections", {}))
+    try:
+        mach["loadavg_end"] = list(os.getloadavg())
+    except OSError:
+        pass
+    for s in sections_run:
+        sec[s] = {"date": mach["date"], "quick": bool(quick), "git": mach.get("git"), "notes": notes.get(s, [])}
+    summ = dict(old.get("summary", {}))
+    summ.update(summary)
+    data = {"machine": mach, "sections": sec, "summary": summ, "rows": rows}
+    with open(path, "w") as fh:
+        json.dump(data, fh, indent=1, default=float)
+    plots = write_plots(data, out)
+    write_report(data, out, plots)
+    print(f"wrote {path}, {os.path.join(out, 'report.md')}" + "".join(f", {p}" for p in plots), flush=True)
+    return data
+
+
+# --------------------------------------------------------------------------- CLI
+def _csv(s, typ=str):
+    return [typ(v) for v in str(s).split(",") if v != ""]
+
+
+def _common(p, seconds_default=None):
+    p.add_argument("--quick", action="store_true", help="small sizes and short times (a smoke run)")
+    p.add_argument("--seconds", type=float, default=seconds_default,
+                   help="measuring time per throughput case, s (default: per section)")
+    p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    p.add_argument("--no-write", action="store_true", help="print only; write no files")
+
+
+def build_parser():
     p = argparse.ArgumentParser(prog="tcement bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="what")
+    a = sub.add_parser("all", help="core + scaling + precision + scenes, then the report (default)")
+    _common(a)
+    a.add_argument("--skip", default="", help="comma list of sections to leave out")
     c = sub.add_parser("core", help="reference lattices: steps/s and link-steps/s")
-    c.add_argument("--seconds", type=float, default=2.0, help="measuring time per case (s)")
-    c.add_argument("--sizes", default="small,large")
-    c.add_argument("--precisions", default="f32,f64")
-    c.add_argument("--threads", default="1,2")
-    c.add_argument("--json", help="write the rows to this JSON file")
-    pp = sub.add_parser("pile", help="1,563-mass pile with contacts on and off")
+    _common(c)
+    c.add_argument("--sizes", default=None, help="small,large")
+    c.add_argument("--precisions", default=None)
+    c.add_argument("--threads", default=None, help="comma list, e.g. 1,2")
+    c.add_argument("--json", help="also write the rows to this JSON file")
+    s = sub.add_parser("scaling", help="lattices of 1e3..1e6 masses, contacts on/off: cost per mass-step")
+    _common(s)
+    s.add_argument("--sizes", default=None, help=",".join(SCALING))
+    s.add_argument("--precisions", default=None)
+    s.add_argument("--threads", default=None)
+    s.add_argument("--collisions", default=None, help="off,on")
+    w = sub.add_parser("precision", help="work-precision: wall time against error for each step size")
+    _common(w)
+    w.add_argument("--scenes", default=None, help="elastic,fracture")
+    w.add_argument("--sizes", type=int, default=None, help="number of step sizes (bound / 2^k)")
+    w.add_argument("--precisions", default=None)
+    w.add_argument("--threads", type=int, default=None)
+    w.add_argument("--duration", type=float, default=None, help="simulated time per run, s (default per scene)")
+    sc = sub.add_parser("scenes", help="configs/*.yaml and stand-ins: real-time factor at the configured step")
+    _common(sc)
+    sc.add_argument("--configs", default=None, help="a folder or glob of YAML configs (default configs/*.yaml)")
+    sc.add_argument("--threads", type=int, default=None, help="default: each config's own")
+    pp = sub.add_parser("pile", help="1,563-mass pile with contacts on and off (prints only)")
     pp.add_argument("--seconds", type=float, default=3.0)
     pp.add_argument("--precisions", default="f32")
     pp.add_argument("--threads", default="2")
+    hc = sub.add_parser("_case")
+    hc.add_argument("spec")
     hp = sub.add_parser("_pile_case")
     hp.add_argument("collisions", type=int)
     hp.add_argument("precision")
@@ -158,7 +435,25 @@ def main(argv=None) -> int:
     h.add_argument("precision")
     h.add_argument("threads", type=int)
     h.add_argument("seconds", type=float)
+    return p
+
+
+def normalize_argv(argv) -> list:
+    """No subcommand (nothing, or options only) means ``all``."""
+    argv = list(argv)
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+        argv = ["all"] + argv
+    return argv
+
+
+def main(argv=None) -> int:
+    argv = normalize_argv(sys.argv[1:] if argv is None else argv)
+    p = build_parser()
     a = p.parse_args(argv)
+    if a.what == "_case":
+        res = _run_spec(json.loads(a.spec))
+        print(MARK + json.dumps(res, default=float), flush=True)
+        return 0
     if a.what == "_core_case":
         print(json.dumps(run_core_case(a.size, a.precision, a.threads, a.seconds)))
         return 0
@@ -166,18 +461,61 @@ def main(argv=None) -> int:
         print(json.dumps(run_pile_case(bool(a.collisions), a.precision, a.threads, a.seconds)))
         return 0
     if a.what == "pile":
-        pile(a.seconds, a.precisions.split(","), [int(t) for t in a.threads.split(",")])
+        pile(a.seconds, _csv(a.precisions), _csv(a.threads, int))
         return 0
-    if a.what in (None, "core"):
-        if a.what is None:
-            a = p.parse_args(["core"])
-        rows = core(a.seconds, a.sizes.split(","), a.precisions.split(","),
-                    [int(t) for t in a.threads.split(",")])
-        if a.json:
-            with open(a.json, "w") as fh:
-                json.dump({"machine": machine(), "rows": rows}, fh, indent=1)
-        return 0
-    return 1
+    cfg = QUICK if a.quick else FULL
+    mach = machine()
+    print(f"tcement bench {a.what}{' --quick' if a.quick else ''}: {mach['cpu']}, {mach['cores']} cores, "
+          f"python {mach['python']}, taichi {mach['taichi']}, load {mach['loadavg_start']}", flush=True)
+    t_start = time.perf_counter()
+    todo = list(SECTIONS) if a.what == "all" else [a.what]
+    if a.what == "all":
+        skip = set(_csv(a.skip))
+        todo = [s for s in todo if s not in skip]
+    rows, summary, notes = [], {}, {}
+    for section in todo:
+        t0 = time.perf_counter()
+        print(f"== {section}", flush=True)
+        c = cfg[section]
+        own = a.what == section
+        if section == "core":
+            rows += core(a.seconds or c["seconds"],
+                         _csv(a.sizes) if own and a.sizes else c["sizes"],
+                         _csv(a.precisions) if own and a.precisions else c["precisions"],
+                         _csv(a.threads, int) if own and a.threads else c["threads"])
+        elif section == "scaling":
+            colls = ([v in ("on", "1", "true") for v in _csv(a.collisions)] if own and a.collisions
+                     else c["collisions"])
+            rows += scaling(a.seconds or c["seconds"],
+                            _csv(a.sizes) if own and a.sizes else c["sizes"],
+                            _csv(a.precisions) if own and a.precisions else c["precisions"],
+                            _csv(a.threads, int) if own and a.threads else c["threads"], colls)
+        elif section == "precision":
+            durations = dict(c["durations"])
+            scns = _csv(a.scenes) if own and a.scenes else c["scenes"]
+            if own and a.duration:
+                durations = {s: a.duration for s in scns}
+            r, s = precision(scns, a.sizes if own and a.sizes else c["n_dt"],
+                             _csv(a.precisions) if own and a.precisions else c["precisions"],
+                             a.threads if own and a.threads else c["threads"], durations,
+                             None if (own and a.precisions) else c.get("fracture_precisions"))
+            rows += r
+            summary.update({"precision": s})
+        elif section == "scenes":
+            r, n = scenes(a.seconds or c["seconds"], a.configs if own else None, c["standins"],
+                          a.threads if own else None, c["overrides"])
+            rows += r
+            notes["scenes"] = n
+        print(f"   ({section}: {time.perf_counter() - t0:.0f} s)", flush=True)
+    total = time.perf_counter() - t_start
+    mach["bench_wall_s"] = total
+    print(f"total {total:.0f} s", flush=True)
+    if a.what == "core" and getattr(a, "json", None):
+        with open(a.json, "w") as fh:
+            json.dump({"machine": mach, "rows": rows}, fh, indent=1, default=float)
+    if not a.no_write:
+        merge_and_write(a.out, rows, todo, summary, notes, a.quick, mach)
+    return 0
 
 
 if __name__ == "__main__":
