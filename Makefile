@@ -29,8 +29,11 @@ vulkan:
 	  || echo "vulkan: could not install Mesa Vulkan; rendering will be skipped"; \
 	fi
 
+# Renders the paper's medium-cement column (fig. 7) to renders/column_breaks_in_three/:
+# frames/, column_breaks_in_three.mp4, metrics.csv, summary.json, breaks.csv, plots/. --force:
+# the demo re-renders its own folder on every call.
 demo: $(STAMP) vulkan
-	$(PY) -m tcement.demo
+	$(VENV)/bin/tcement run configs/column_breaks_in_three.yaml --force
 
 test: $(STAMP) vulkan
 	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -n 2 --dist loadfile

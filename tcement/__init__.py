@@ -9,3 +9,5 @@ from .stability import UnstableTimeStep  # noqa: F401
 from .cement import Region  # noqa: F401
 from .environment import DryFriction  # noqa: F401
 from . import atoms  # noqa: F401
+from .config import load_config  # noqa: F401,E402
+from .scenes import build_scene  # noqa: F401,E402

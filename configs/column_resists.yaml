@@ -1,0 +1,53 @@
+# Reproduces Luciani & Godard 1997, fig. 6: a column of triple hexagonal blocks withstands the
+# pendulum's impact (it stays in one piece and oscillates).
+#
+# The column of column_breaks_in_three.yaml (7 hex_triple blocks hanging from an invisible ceiling
+# block, 1 cm above the ground) hit by the same pendulum, with a strong cement: ten times the
+# peak cohesion (2e4 N/m up to 10 % stretch: 40 N per link) and as ductile. No link breaks; the
+# column stays one piece attached to the ceiling and swings back and forth.
+#
+# Measured (tests/test_scenes.py): 1 fragment at the end, attached to the ceiling, no broken
+# link, at dt = 1e-4 s and dt = 5e-5 s.
+description: "column of 7 hex_triple blocks, strong cement: resists the impact, stays one piece on the ceiling"
+scene:
+  columns:
+    - atom: {type: hex_triple, mesh: 0.02, mass: 0.01, stiffness: 20000, damping: 1.0, prestress: 0.01}
+      count: 7
+      position: [0.0, 0.0, 0.02]   # lowest masses 1 cm above the ground (their contact radius is 1 cm)
+      ceiling: true
+cement:
+  stiffness: 20000          # N/m
+  damping: 0.5              # N*s/m
+  peak_ratio: 1.10          # peak cohesion 2e4 * 0.10 * 2 cm = 40 N per link
+  break_ratio: 1.30
+  free_ratio: 1.35
+  repulsion_stiffness: 400
+  contact_distance: 0.021   # m: masses of different atoms closer than 1.05 mesh are cemented
+  ceiling: &capital {stiffness: 20000, peak_ratio: 1.10, break_ratio: 1.30, free_ratio: 1.35, repulsion_stiffness: 400}
+  regions:
+    - {groups: [column0.atom5, column0.atom6], <<: *capital}
+environment:
+  gravity: [0.0, 0.0, -9.81]
+  medium_damping: 1.0e-4
+  ground: {stiffness: 20000, damping: 5.0}
+  friction: {static: 0.6, kinetic: 0.5}
+  pendulum:
+    pivot: [-0.046, 0.03464, 0.532]   # the bob's lowest point is level with the middle of atom 3
+    length: 0.30
+    bob_mass: 5.0
+    bob_radius: 0.02
+    angle: 45
+    direction: x
+  collisions: {stiffness: 10000, damping: 0.5}
+simulation:
+  dt: 1.0e-4
+  duration: 0.9
+  substeps: 3
+  precision: f32
+  arch: cpu
+  seed: 0
+output:
+  fps: 25
+  resolution: [1280, 720]
+  camera: {position: [-0.6, -0.7, 0.4], lookat: [0.04, 0.04, 0.2], fov: 35}
+  style: lines

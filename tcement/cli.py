@@ -1,0 +1,168 @@
+"""``tcement`` command line: ``validate``, ``run``, ``atoms``, ``bench``.
+
+Exit codes: 0 success; 2 bad input (config, options, existing output folder, missing file);
+1 a run that failed (blow-up, engine error); 130 interrupted. Errors are one line on stderr,
+never a traceback (set ``TCEMENT_DEBUG=1`` to see one for an internal error).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+EXIT_BAD_INPUT = 2
+EXIT_RUN_FAILED = 1
+
+
+def _err(msg: str) -> None:
+    line = " ".join(str(msg).split())
+    print(f"tcement: error: {line}", file=sys.stderr, flush=True)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2 (argparse's default prints usage too)
+        _err(f"{self.prog}: {message} (see {self.prog} --help)")
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _add_set(p):
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                   help="override a config value (YAML scalar or flow list), e.g. --set simulation.duration=0.5; "
+                        "repeatable")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="tcement", description="Physical construction and fracture of mass-spring objects "
+                                            "(Luciani & Godard 1997) on Taichi.")
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"tcement {__version__}")
+    sub = p.add_subparsers(dest="cmd", metavar="COMMAND", parser_class=_Parser)
+    v = sub.add_parser("validate", help="check a config (schema, groups, time-step stability) without running",
+                       description="Validate CONFIG: the schema, the scene it builds and the stability bound of "
+                                   "its time step. Compiles nothing.")
+    v.add_argument("config", metavar="CONFIG", help="YAML config file")
+    _add_set(v)
+    r = sub.add_parser("run", help="run a config headless and write its outputs",
+                       description="Run CONFIG and write metrics.csv, breaks.csv, summary.json, "
+                                   "config.resolved.yaml (and frames/, <name>.mp4, plots/ when available) "
+                                   "into renders/<name>/ or --out DIR.")
+    r.add_argument("config", metavar="CONFIG", help="YAML config file")
+    r.add_argument("--out", metavar="DIR", help="output folder (default renders/<config name>/)")
+    _add_set(r)
+    r.add_argument("--force", action="store_true", help="overwrite an existing, non-empty output folder")
+    r.add_argument("--no-video", action="store_true", help="no rendering at all (metrics only)")
+    r.add_argument("--frames-only", action="store_true", help="PNG frames but no MP4")
+    r.add_argument("--frame", type=float, metavar="T", help="stop at T s after the release and write one still PNG")
+    r.add_argument("--arch", choices=("cpu", "vulkan", "cuda"), help="Taichi backend (default: simulation.arch)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar and no summary line")
+    a = sub.add_parser("atoms", help="print the atom catalogue (masses, links, lengths)",
+                       description="The atoms of tcement.atoms: masses, links, distinct rest lengths.")
+    a.add_argument("--json", action="store_true", help="JSON instead of a table")
+    b = sub.add_parser("bench", help="benchmarks (tcement.bench); arguments are passed on", add_help=False)
+    b.add_argument("args", nargs=argparse.REMAINDER)
+    return p
+
+
+def cmd_validate(ns) -> int:
+    from .config import load_config
+    from .scenes import populate, stability_bound
+
+    cfg = load_config(ns.config, ns.overrides)
+    b, info = populate(cfg)
+    bound = stability_bound(cfg)
+    if cfg.simulation.dt > bound:
+        from .config import config_error
+
+        raise config_error(cfg, "simulation.dt", f"{cfg.simulation.dt:g} s is over the stability bound "
+                                                 f"{bound:.4g} s of this scene; use dt <= {bound:.4g}")
+    n_atoms = len(info.groups.get("all", []))
+    print(f"{ns.config}: ok: {cfg.name}: {n_atoms} atoms, {b.mass_count} masses, {b.link_count} atom links; "
+          f"dt {cfg.simulation.dt:g} s <= bound {bound:.4g} s; {cfg.simulation.duration:g} s at "
+          f"{cfg.output.fps:g} fps")
+    return 0
+
+
+def cmd_run(ns) -> int:
+    from .config import load_config
+    from .run import run
+
+    cfg = load_config(ns.config, ns.overrides)
+    render = not ns.no_video
+    frames = None
+    video = None
+    if ns.frames_only:
+        frames, video = True, False
+    progress = False if ns.quiet else None
+    summary = run(cfg, out_dir=ns.out, force=ns.force, render=render, frames=frames, video=video,
+                  still_at=ns.frame, arch=ns.arch, progress=progress)
+    if not ns.quiet:
+        print(f"{cfg.name}: {summary['frames']} frames, {summary['steps']} steps in {summary['wall_time_s']:.1f} s "
+              f"({summary['steps_per_s'] or 0:.0f} steps/s); {summary['broken_links']} broken cement links, "
+              f"{summary['fragments_final']} fragments; outputs in {summary['out_dir']}")
+    return 0
+
+
+def cmd_atoms(ns) -> int:
+    from . import atoms
+
+    if ns.json:
+        print(json.dumps(atoms.table(), indent=2))
+    else:
+        print(atoms.format_counts())
+    return 0
+
+
+def cmd_bench(ns) -> int:
+    from . import bench
+
+    return int(bench.main(list(ns.args)) or 0)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser()
+    try:
+        ns = parser.parse_args(argv)
+    except SystemExit as e:
+        return int(e.code or 0)
+    if ns.cmd is None:
+        parser.print_help()
+        return EXIT_BAD_INPUT
+    debug = os.environ.get("TCEMENT_DEBUG", "") not in ("", "0")
+    import yaml
+
+    from .config import ConfigError
+    from .run import OutputExists
+
+    try:
+        return {"validate": cmd_validate, "run": cmd_run, "atoms": cmd_atoms, "bench": cmd_bench}[ns.cmd](ns)
+    except KeyboardInterrupt:
+        _err("interrupted")
+        return 130
+    except (ConfigError, OutputExists, FileNotFoundError, IsADirectoryError, yaml.YAMLError) as e:
+        if debug:
+            raise
+        _err(e)
+        return EXIT_BAD_INPUT
+    except ValueError as e:  # engine checks (UnstableTimeStep, bad values the schema cannot see)
+        if debug:
+            raise
+        _err(e)
+        return EXIT_BAD_INPUT
+    except RuntimeError as e:  # SimulationBlowUp, backend problems
+        if debug:
+            raise
+        _err(e)
+        return EXIT_RUN_FAILED
+    except Exception as e:  # an internal error: still one line (TCEMENT_DEBUG=1 for the traceback)
+        if debug:
+            raise
+        _err(f"internal error: {type(e).__name__}: {e} (set TCEMENT_DEBUG=1 for the traceback)")
+        return EXIT_RUN_FAILED
+
+
+if __name__ == "__main__":
+    sys.exit(main())
