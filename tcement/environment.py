@@ -258,6 +258,20 @@ class Environment:
 
         self.cell_of = cell_of
 
+        @ti.func
+        def sort_slice(arr: ti.template(), base, m):
+            """Insertion sort of arr[base : base + m] (short lists: cells, neighbour lists)."""
+            for a in range(1, m):
+                v = arr[base + a]
+                b = a - 1
+                while b >= 0:
+                    if arr[base + b] > v:
+                        arr[base + b + 1] = arr[base + b]
+                        b -= 1
+                    else:
+                        break
+                arr[base + b + 1] = v
+
         @ti.kernel
         def build(bx: ti.i32):
             for c in range(ncell):
@@ -273,16 +287,7 @@ class Environment:
                     else:
                         flags[0] = 1
             for c in range(ncell):
-                # insertion sort of the cell's entries by mass index (determinism)
-                m = ti.min(cell_count[c], cap)
-                base = c * cap
-                for a in range(1, m):
-                    v = cell_items[base + a]
-                    b = a - 1
-                    while b >= 0 and cell_items[base + b] > v:
-                        cell_items[base + b + 1] = cell_items[base + b]
-                        b -= 1
-                    cell_items[base + b + 1] = v
+                sort_slice(cell_items, c * cap, ti.min(cell_count[c], cap))  # determinism
             for i in range(n):
                 cnt = 0
                 if collide[i] != 0 and is_big[i] == 0:
@@ -306,14 +311,7 @@ class Environment:
                     if cnt > ncap:
                         flags[0] = 1
                         cnt = ncap
-                    base = i * ncap
-                    for a in range(1, cnt):
-                        v = nbr_list[base + a]
-                        b = a - 1
-                        while b >= 0 and nbr_list[base + b] > v:
-                            nbr_list[base + b + 1] = nbr_list[base + b]
-                            b -= 1
-                        nbr_list[base + b + 1] = v
+                    sort_slice(nbr_list, i * ncap, cnt)
                 nbr_count[i] = cnt
 
         @ti.kernel
