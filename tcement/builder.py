@@ -40,14 +40,19 @@ def _empty_table() -> dict:
     return {k: [] for k in LinkTable.__dataclass_fields__}
 
 
-def _as_vec3(value, what: str) -> np.ndarray:
+def as_vec3(value, what: str, unit: str = "") -> np.ndarray:
+    """``value`` as a finite float64 3-vector, or a ValueError naming ``what``."""
+    unit = f" ({unit})" if unit else ""
     try:
         arr = np.asarray(value, dtype=np.float64).reshape(3)
     except (TypeError, ValueError):
-        raise ValueError(f"{what} must be a 3-vector of numbers, got {value!r}") from None
+        raise ValueError(f"{what} must be a 3-vector of numbers{unit}, got {value!r}") from None
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{what} must be finite, got {value!r}")
     return arr
+
+
+_as_vec3 = as_vec3
 
 
 def rotation_matrix(rotation) -> np.ndarray:

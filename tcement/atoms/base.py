@@ -271,14 +271,10 @@ class Atom:
     def transformed(self, rotation=None, position=(0.0, 0.0, 0.0)) -> np.ndarray:
         """Positions (n, 3) m after rotating about the local origin by ``rotation`` (3x3 proper
         rotation matrix, or None) and then translating by ``position`` (m)."""
+        from ..builder import as_vec3  # numpy-only helper shared with the scene builder
+
         R = _rotation(rotation)
-        try:
-            p = np.asarray(position, dtype=np.float64).reshape(3)
-        except (TypeError, ValueError):
-            raise ValueError(f"position must be a 3-vector of numbers, got {position!r}") from None
-        if not np.all(np.isfinite(p)):
-            raise ValueError(f"position must be finite, got {position!r}")
-        return self.positions @ R.T + p
+        return self.positions @ R.T + as_vec3(position, "position")
 
     def summary(self) -> dict:
         """name, masses, links, distinct_lengths (mesh units) as plain Python values."""

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..builder import as_vec3
+
 DEFAULT_FOV = 40.0  # degrees, vertical
 #: Direction from the scene centre towards the camera for the automatic 3/4 front view
 #: (azimuth ~30 degrees off the -y axis, elevation ~20 degrees), z up.
@@ -19,13 +21,7 @@ VIEW_DIRECTION = np.array([0.50, -0.866, 0.40])
 
 
 def _vec3(value, what: str) -> np.ndarray:
-    try:
-        v = np.asarray(value, dtype=np.float64).reshape(3)
-    except (TypeError, ValueError):
-        raise ValueError(f"camera {what} must be a 3-vector of numbers (m), got {value!r}") from None
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"camera {what} must be finite, got {value!r}")
-    return v
+    return as_vec3(value, f"camera {what}", "m")
 
 
 @dataclass
