@@ -49,8 +49,13 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run CONFIG and write metrics.csv, breaks.csv, summary.json, "
                                    "config.resolved.yaml (and frames/, <name>.mp4, plots/ when available) "
                                    "into renders/<name>/ or --out DIR.")
-    r.add_argument("config", metavar="CONFIG", help="YAML config file")
+    r.add_argument("config", metavar="CONFIG", nargs="?", help="YAML config file (optional with --resume)")
     r.add_argument("--out", metavar="DIR", help="output folder (default renders/<config name>/)")
+    r.add_argument("--resume", metavar="DIR", help="continue the stopped or killed run in DIR from its last "
+                                                  "checkpoint, with its config and options; the outputs are "
+                                                  "those of an uninterrupted run")
+    r.add_argument("--checkpoint-every", type=int, metavar="N", help="save the run state every N frames "
+                                                                     "(default output.checkpoint_every; 0: never)")
     _add_set(r)
     r.add_argument("--force", action="store_true", help="overwrite an existing, non-empty output folder")
     r.add_argument("--no-video", action="store_true", help="no rendering at all (metrics only)")
@@ -73,7 +78,10 @@ def cmd_validate(ns) -> int:
     cfg = load_config(ns.config, ns.overrides)
     b, info = populate(cfg)
     bound = stability_bound(cfg)
-    if cfg.simulation.dt > bound:
+    if cfg.simulation.dt > bound and not cfg.simulation.check_stability:
+        print(f"{ns.config}: warning: dt {cfg.simulation.dt:g} s is over the stability bound {bound:.4g} s and "
+              f"simulation.check_stability is false: expect a blow-up", file=sys.stderr)
+    elif cfg.simulation.dt > bound:
         from .config import config_error
 
         raise config_error(cfg, "simulation.dt", f"{cfg.simulation.dt:g} s is over the stability bound "
@@ -85,10 +93,40 @@ def cmd_validate(ns) -> int:
     return 0
 
 
+def _install_sigterm() -> None:
+    """SIGTERM stops a run like Ctrl-C: outputs closed cleanly, the checkpoint kept."""
+    import signal
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread (tests calling main() from a thread)
+        pass
+
+
 def cmd_run(ns) -> int:
     from .config import load_config
-    from .run import run
+    from .run import resume, run
 
+    _install_sigterm()
+    if ns.resume is not None:
+        clash = [opt for opt, v in (("--out", ns.out), ("--set", ns.overrides), ("--force", ns.force),
+                                    ("--no-video", ns.no_video), ("--frames-only", ns.frames_only),
+                                    ("--frame", ns.frame is not None), ("--arch", ns.arch),
+                                    ("--checkpoint-every", ns.checkpoint_every is not None)) if v]
+        if clash:
+            raise _UsageError(f"run --resume continues a run with the options it was started with; "
+                              f"{', '.join(clash)} cannot be given with it")
+        cfg = load_config(ns.config) if ns.config else None
+        summary = resume(ns.resume, progress=False if ns.quiet else None, cfg=cfg)
+        _print_summary(ns, summary)
+        return 0
+    if ns.config is None:
+        raise _UsageError("run needs a CONFIG (or --resume DIR)")
+    if ns.checkpoint_every is not None and ns.checkpoint_every < 0:
+        raise _UsageError(f"--checkpoint-every must be a number of frames >= 0, got {ns.checkpoint_every}")
     cfg = load_config(ns.config, ns.overrides)
     render = not ns.no_video
     frames = None
@@ -97,12 +135,21 @@ def cmd_run(ns) -> int:
         frames, video = True, False
     progress = False if ns.quiet else None
     summary = run(cfg, out_dir=ns.out, force=ns.force, render=render, frames=frames, video=video,
-                  still_at=ns.frame, arch=ns.arch, progress=progress)
-    if not ns.quiet:
-        print(f"{cfg.name}: {summary['frames']} frames, {summary['steps']} steps in {summary['wall_time_s']:.1f} s "
-              f"({summary['steps_per_s'] or 0:.0f} steps/s); {summary['broken_links']} broken cement links, "
-              f"{summary['fragments_final']} fragments; outputs in {summary['out_dir']}")
+                  still_at=ns.frame, arch=ns.arch, progress=progress, checkpoint_every=ns.checkpoint_every)
+    _print_summary(ns, summary)
     return 0
+
+
+def _print_summary(ns, summary) -> None:
+    if not ns.quiet:
+        print(f"{summary['name']}: {summary['frames']} frames, {summary['steps']} steps in "
+              f"{summary['wall_time_s']:.1f} s ({summary['steps_per_s'] or 0:.0f} steps/s); "
+              f"{summary['broken_links']} broken cement links, {summary['fragments_final']} fragments; "
+              f"outputs in {summary['out_dir']}")
+
+
+class _UsageError(ValueError):
+    """Options that do not go together."""
 
 
 def cmd_atoms(ns) -> int:
@@ -139,8 +186,8 @@ def main(argv=None) -> int:
 
     try:
         return {"validate": cmd_validate, "run": cmd_run, "atoms": cmd_atoms, "bench": cmd_bench}[ns.cmd](ns)
-    except KeyboardInterrupt:
-        _err("interrupted")
+    except KeyboardInterrupt as e:  # RunInterrupted says where the checkpoint is
+        _err(str(e) or "interrupted")
         return 130
     except (ConfigError, OutputExists, FileNotFoundError, IsADirectoryError, yaml.YAMLError) as e:
         if debug:

@@ -407,6 +407,8 @@ class SimulationSpec(_Spec):
     arch: Literal["cpu", "vulkan", "cuda"] = _f("cpu", "Taichi backend")
     threads: Optional[Int] = _f(None, "CPU threads (default: all)", ge=1, le=1024)
     seed: Int = _f(0, "random seed (piles)", ge=0, le=2**32 - 1)
+    check_stability: Bool = _f(True, "refuse a dt over the scene's stability bound (false: run it anyway, to "
+                                     "study a blow-up; the run stops at the first non-finite state)")
 
 
 class CameraSpec(_Spec):
@@ -424,6 +426,9 @@ class OutputSpec(_Spec):
     frames: Bool = _f(True, "write frames/frame_00000.png ...")
     video: Bool = _f(True, "write <name>.mp4")
     plots: Bool = _f(True, "write plots/*.png from the metrics")
+    checkpoint_every: Int = _f(25, "save the full run state to checkpoint/ every this many frames, so a "
+                                   "stopped run continues with `tcement run --resume DIR` (0: never); "
+                                   "removed when the run ends well", ge=0, le=10**7)
 
     @field_validator("resolution")
     @classmethod

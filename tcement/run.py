@@ -8,6 +8,10 @@ frame, measure, optionally render, and write the outputs of one run into a folde
     frames/, <name>.mp4   when tcement.render is available and Vulkan works (optional)
     plots/*.png           from the metrics, when matplotlib is there
 
+    state_final.npz       the full final state (see Simulation.get_state) plus float64 positions
+    checkpoint/           while running (every ``output.checkpoint_every`` frames): the state of
+                          the run so far, for ``tcement run --resume DIR``; removed at a good end
+
 All times in the outputs are seconds since the release (the end of the construction stage,
 ``t_release`` in the summary). Every file is written under a temporary name and renamed.
 
@@ -45,7 +49,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["run", "OutputExists", "prepare_output", "Tracker", "REST_SPEED", "METRIC_COLUMNS"]
+__all__ = ["run", "resume", "OutputExists", "NoCheckpoint", "RunInterrupted", "prepare_output", "Tracker",
+           "load_checkpoint", "REST_SPEED", "METRIC_COLUMNS", "RUN_DEPENDENT_KEYS"]
 
 #: Speed (m/s) below which a fragment counts as at rest.
 REST_SPEED = 0.01
@@ -56,11 +61,28 @@ METRIC_COLUMNS = ["frame", "t", "kinetic", "potential", "total", "broken_links",
                   "grounded_fragments", "airborne_fragments", "max_speed", "bob_contact", "main_fragment_atoms",
                   "main_yaw_deg", "main_slide_m", "main_height_m", "foundation_displacement_m"]
 
-OUTPUT_NAMES = ("metrics.csv", "summary.json", "breaks.csv", "config.resolved.yaml")
+OUTPUT_NAMES = ("metrics.csv", "summary.json", "breaks.csv", "config.resolved.yaml", "state_final.npz")
+
+#: Keys of summary.json that say how the run went on this machine (timings, resuming), not what
+#: was simulated: everything else is identical between an uninterrupted and a resumed run.
+RUN_DEPENDENT_KEYS = ("build_time_s", "sim_wall_s", "wall_time_s", "steps_per_s", "render_time_s",
+                      "resumed_from_frame", "out_dir")
+
+CHECKPOINT_DIR = "checkpoint"
+CHECKPOINT_FILE = "state.npz"
+CHECKPOINT_VERSION = 1
 
 
 class OutputExists(FileExistsError):
     """The output folder exists and is not empty (use --force)."""
+
+
+class NoCheckpoint(FileNotFoundError):
+    """``--resume DIR``: DIR holds no checkpoint to continue from."""
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C or SIGTERM during a run; the message says where to resume from."""
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -88,7 +110,7 @@ def prepare_output(out: Path, force: bool) -> Path:
                                "it or --out DIR for another one")
         for name in OUTPUT_NAMES:
             (out / name).unlink(missing_ok=True)
-        for sub in ("frames", "plots"):
+        for sub in ("frames", "plots", CHECKPOINT_DIR):
             if (out / sub).is_dir():
                 shutil.rmtree(out / sub)
         for p in out.glob("*.mp4"):
@@ -147,9 +169,33 @@ class Tracker:
         self.own_grounded: list[np.ndarray] = []
         self.speed: list[np.ndarray] = []
         self.attached: list[np.ndarray] = []
-        self.main_atoms = None
-        self.main_ref = None
         self.last = {}
+
+    # per-frame series kept for the outcomes, and how a checkpoint stores them
+    _SERIES = (("labels", np.int64), ("grounded", bool), ("own_grounded", bool), ("speed", np.float64),
+               ("attached", bool))
+
+    def get_state(self) -> tuple[dict, dict]:
+        """(arrays, plain data) holding everything measured so far, for a checkpoint."""
+        na = len(self.atoms)
+        arrays = {"times": np.asarray(self.times, np.float64)}
+        for name, dt in self._SERIES:
+            seq = getattr(self, name)
+            arrays[name] = np.asarray(seq, dtype=dt).reshape(len(seq), na)
+        last = self.last
+        data = {"t_impact": self.t_impact,
+                "last": {"frags": [[int(a) for a in g] for g in last.get("frags", [])],
+                         "att": sorted(int(a) for a in last.get("att", ())),
+                         "main": [int(a) for a in last.get("main", [])]}}
+        return arrays, data
+
+    def set_state(self, arrays: dict, data: dict) -> None:
+        self.times = [float(t) for t in arrays["times"]]
+        for name, dt in self._SERIES:
+            setattr(self, name, [np.asarray(r, dtype=dt) for r in arrays[name]])
+        self.t_impact = data["t_impact"]
+        last = data["last"]
+        self.last = {"frags": [list(g) for g in last["frags"]], "att": set(last["att"]), "main": list(last["main"])}
 
     def bob_touches(self, x) -> bool:
         if self.bob is None or not self.mobile_mask.any():
@@ -331,11 +377,12 @@ def _csv_text(rows: list, columns: list) -> str:
 class _Render:
     """The optional rendering block: a Renderer + FrameWriter, or nothing (with one line saying why)."""
 
-    def __init__(self, sim, cfg, out: Path, frames: bool, video: bool, log):
+    def __init__(self, sim, cfg, out: Path, frames: bool, video: bool, log, frame_dir=None, start: int = 0):
         self.renderer = self.writer = None
         self.log = log
         self.frame_s = 0.0
         self.count = 0
+        self.replayed = 0  # frames written before a resume, fed to the video again
         o = cfg.output
         try:
             from .render import Renderer, rendering_available
@@ -360,7 +407,12 @@ class _Render:
             try:
                 from .video import FrameWriter
 
-                self.writer = FrameWriter(out, fps=o.fps, video_name=f"{cfg.name}.mp4", frames=frames, video=video)
+                self.writer = FrameWriter(out, fps=o.fps, video_name=f"{cfg.name}.mp4", frames=frames, video=video,
+                                          frame_dir=frame_dir, start=start)
+                self.replayed = int(start)
+            except FileNotFoundError:  # resuming without the frames written before
+                self.close(discard=True)
+                raise
             except Exception as e:
                 log(f"video/frames skipped: {type(e).__name__}: {e}")
                 self.writer = None
@@ -395,6 +447,15 @@ class _Render:
             self.log(f"frame writing stopped: {type(e).__name__}: {e}")
             self.close(discard=True)
 
+    def flush(self) -> None:
+        """Every frame given so far is on disk (before a checkpoint names it)."""
+        if self.writer is not None:
+            try:
+                self.writer.flush()
+            except Exception as e:
+                self.log(f"frame writing stopped: {type(e).__name__}: {e}")
+                self.close(discard=True)
+
     def close(self, discard: bool = False) -> None:
         if self.writer is not None:
             try:
@@ -410,17 +471,116 @@ class _Render:
             self.renderer = None
 
 
+def _fsync_replace(tmp: Path, path: Path) -> None:
+    with open(tmp, "rb+") as f:
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _save_npz(path: Path, arrays: dict) -> None:
+    """np.savez to a temporary name, fsync, rename: a reader sees the old file or the new one."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            np.savez(f, **arrays)
+        _fsync_replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _json_dumps_exact(obj) -> str:
+    """JSON with floats written exactly (repr round-trips) and NaN/inf kept: checkpoint metadata."""
+    return json.dumps(obj, default=lambda o: o.item() if isinstance(o, np.generic) else list(o))
+
+
+def load_checkpoint(out_dir) -> tuple[dict, dict, dict]:
+    """The checkpoint of the run in ``out_dir``: (metadata, simulation snapshot, tracker arrays).
+    Raises NoCheckpoint (a one-line reason) when there is none or it cannot be read."""
+    out = Path(out_dir)
+    path = out / CHECKPOINT_DIR / CHECKPOINT_FILE
+    if not out.is_dir():
+        raise NoCheckpoint(f"{out}: no such run folder to resume")
+    if not path.is_file():
+        done = (out / "summary.json").is_file()
+        why = ("the run there finished (its checkpoint is removed at a good end)" if done else
+               "no checkpoint was written yet (the first comes after output.checkpoint_every frames) or "
+               "checkpoints were off")
+        raise NoCheckpoint(f"{out}: nothing to resume: {why}; start it again with --force")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        meta = json.loads(str(data.pop("__meta__")))
+    except Exception as e:
+        raise NoCheckpoint(f"{path}: unreadable checkpoint ({type(e).__name__}: {e})") from None
+    if meta.get("version") != CHECKPOINT_VERSION:
+        raise NoCheckpoint(f"{path}: checkpoint format {meta.get('version')!r}, this tcement reads "
+                           f"{CHECKPOINT_VERSION}")
+    sim = {k[4:]: v for k, v in data.items() if k.startswith("sim.")}
+    trk = {k[4:]: v for k, v in data.items() if k.startswith("trk.")}
+    return meta, sim, trk
+
+
 def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: bool | None = None,
         video: bool | None = None, still_at: float | None = None, arch: str | None = None,
-        progress: bool | None = None, log=None) -> dict:
+        progress: bool | None = None, log=None, checkpoint_every: int | None = None) -> dict:
     """Run ``cfg`` headless and write its outputs into ``out_dir`` (default ``renders/<name>/``).
 
     render: False skips rendering altogether; frames / video default to the config's output
-    section. still_at (s since release): stop there and write ``still_<t>.png`` (no video).
-    progress: a tqdm bar (default: only when stdout is a terminal). log: one-line messages
-    (default: print to stderr). Returns the summary dict (also written to summary.json).
-    Raises OutputExists, ConfigError, ValueError (engine), SimulationBlowUp (after writing what
-    was measured)."""
+    section. still_at (s since release): stop there and write ``still_<t>.png`` (no video, no
+    checkpoint). checkpoint_every (frames; default ``output.checkpoint_every``, 0 = off): save
+    the run's state to ``checkpoint/`` so :func:`resume` can continue it. progress: a tqdm bar
+    (default: only when stdout is a terminal). log: one-line messages (default: print to
+    stderr). Returns the summary dict (also written to summary.json). Raises OutputExists,
+    ConfigError, ValueError (engine), SimulationBlowUp (after writing what was measured),
+    RunInterrupted (Ctrl-C / SIGTERM; the checkpoint stays)."""
+    from . import __version__
+    from .config import dump_config
+
+    o = cfg.output
+    s = cfg.simulation
+    frames = o.frames if frames is None else bool(frames)
+    video = o.video if video is None else bool(video)
+    if still_at is not None:
+        if not math.isfinite(still_at) or still_at < 0:
+            raise ValueError(f"--frame must be a time >= 0 s, got {still_at!r}")
+        frames = video = False
+    every = o.checkpoint_every if checkpoint_every is None else int(checkpoint_every)
+    if every < 0:
+        raise ValueError(f"checkpoint_every must be a number of frames >= 0, got {every}")
+    if still_at is not None:
+        every = 0
+    out = prepare_output(Path(out_dir) if out_dir is not None else Path("renders") / cfg.name, force)
+    _atomic_write(out / "config.resolved.yaml",
+                  dump_config(cfg, {"tcement_version": __version__, "seed": s.seed, "source": cfg._source}))
+    plan = {"render": bool(render), "frames": frames, "video": video, "still_at": still_at,
+            "arch": arch or s.arch, "checkpoint_every": every}
+    return _execute(cfg, out, plan, progress, log)
+
+
+def resume(out_dir, progress: bool | None = None, log=None, cfg=None) -> dict:
+    """Continue the run whose outputs are in ``out_dir`` from its last checkpoint, with the
+    config, options and backend it was started with. The outputs are those an uninterrupted
+    run writes (summary.json differs only in ``RUN_DEPENDENT_KEYS``). ``cfg``: optionally the
+    config the caller expects; it must resolve to the checkpoint's. Raises NoCheckpoint."""
+    import yaml
+
+    from . import __version__
+    from .config import ConfigError, dump_config, parse_config
+
+    out = Path(out_dir)
+    meta, snap, trk = load_checkpoint(out)
+    if meta.get("tcement_version") != __version__:
+        raise NoCheckpoint(f"{out}: the checkpoint was written by tcement {meta.get('tcement_version')}, this is "
+                           f"{__version__}: resuming could not reproduce the run")
+    saved = parse_config(yaml.safe_load(meta["config"]), source=meta.get("source") or str(out))
+    if cfg is not None and dump_config(cfg) != meta["config"]:
+        raise ConfigError(f"{getattr(cfg, '_source', '<config>')}: differs from the config of the run in {out} "
+                          "(resume without CONFIG, or start a new run)")
+    return _execute(saved, out, meta["plan"], progress, log, checkpoint=(meta, snap, trk))
+
+
+def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict:
     from . import __version__
     from .config import dump_config
     from .scenes import build_scene
@@ -430,54 +590,97 @@ def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: boo
             print(msg, file=sys.stderr, flush=True)
     o = cfg.output
     s = cfg.simulation
-    frames = o.frames if frames is None else frames
-    video = o.video if video is None else video
-    if still_at is not None:
-        if not math.isfinite(still_at) or still_at < 0:
-            raise ValueError(f"--frame must be a time >= 0 s, got {still_at!r}")
-        frames = video = False
-    out = prepare_output(Path(out_dir) if out_dir is not None else Path("renders") / cfg.name, force)
-    _atomic_write(out / "config.resolved.yaml",
-                  dump_config(cfg, {"tcement_version": __version__, "seed": s.seed, "source": cfg._source}))
+    render, frames, video = plan["render"], plan["frames"], plan["video"]
+    still_at, arch, every = plan["still_at"], plan["arch"], plan["checkpoint_every"]
     t_start = time.perf_counter()
     sim = build_scene(cfg, arch=arch)
     build_s = time.perf_counter() - t_start
     info = sim.scene
     steps_per_frame = max(1, int(round(1.0 / (o.fps * s.dt))))
+    frame_dir = None
+    if every and video and not frames:  # the video is encoded again from these after a resume
+        frame_dir = out / CHECKPOINT_DIR / "frames"
+    first = 1
+    if checkpoint is not None:
+        meta, snap, trk = checkpoint
+        first = int(meta["frame"]) + 1
+        if int(meta["steps_per_frame"]) != steps_per_frame:
+            raise NoCheckpoint(f"{out}: the checkpoint has {meta['steps_per_frame']} steps per frame, the "
+                               f"config gives {steps_per_frame}")
     frame_dt = steps_per_frame * s.dt
     end_t = s.duration if still_at is None else min(s.duration, still_at)
     nframes = int(math.ceil(end_t / frame_dt - 1e-9))
     tracker = Tracker(sim)
-    renderer = _Render(sim, cfg, out, frames, video, log) if (render and (frames or video or still_at is not None)) \
-        else None
+    want_images = render and (frames or video or still_at is not None)
+    renderer = None
+    if want_images:
+        renderer = _Render(sim, cfg, out, frames or frame_dir is not None, video, log, frame_dir=frame_dir,
+                           start=first if checkpoint is not None else 0)
     if render and renderer is None and not (frames or video):
         log("rendering off (output.frames and output.video are false)")
-    rows = [tracker.measure(0)]
-    if renderer is not None:
-        renderer.add(sim)
+    if checkpoint is not None:
+        sim.set_state(snap)
+        tracker.set_state({k: v for k, v in trk.items()}, meta["tracker"])
+        rows = meta["rows"]
+        log(f"resuming {cfg.name} at frame {first} of {nframes} (t = {rows[-1]['t']:.4g} s)")
+    else:
+        rows = [tracker.measure(0)]
+        if renderer is not None:
+            renderer.add(sim)
+    steps0 = int(meta["steps0"]) if checkpoint is not None else sim.steps
+
+    def save_checkpoint(frame: int) -> None:
+        if renderer is not None:
+            renderer.flush()
+        t_arrays, t_data = tracker.get_state()
+        meta_out = {"version": CHECKPOINT_VERSION, "tcement_version": __version__, "config": dump_config(cfg),
+                    "source": cfg._source, "plan": plan, "frame": frame, "nframes": nframes,
+                    "steps_per_frame": steps_per_frame, "steps0": steps0, "rows": rows, "tracker": t_data,
+                    "seed": s.seed}
+        arrays = {"__meta__": np.array(_json_dumps_exact(meta_out))}
+        arrays.update({f"sim.{k}": v for k, v in sim.get_state().items()})
+        arrays.update({f"trk.{k}": v for k, v in t_arrays.items()})
+        (out / CHECKPOINT_DIR).mkdir(exist_ok=True)
+        _save_npz(out / CHECKPOINT_DIR / CHECKPOINT_FILE, arrays)
+
     use_bar = sys.stdout.isatty() if progress is None else progress
     bar = None
     if use_bar:
         try:
             from tqdm import tqdm
 
-            bar = tqdm(total=nframes, unit="frame", desc=cfg.name, dynamic_ncols=True, leave=True)
+            bar = tqdm(total=nframes, initial=first - 1, unit="frame", desc=cfg.name, dynamic_ncols=True,
+                       leave=True)
         except ImportError:
             bar = None
     error = None
     t_sim0 = time.perf_counter()
-    steps0 = sim.steps
+    sess_steps0 = sim.steps
+    last_ck = int(meta["frame"]) if checkpoint is not None else None
+    f = first - 1
     try:
-        for f in range(1, nframes + 1):
+        for f in range(first, nframes + 1):
             tracker.advance(steps_per_frame)
             rows.append(tracker.measure(f))
             if renderer is not None:
                 renderer.add(sim)
+            if every and f % every == 0 and f < nframes:
+                save_checkpoint(f)
+                last_ck = f
             if bar is not None:
                 el = time.perf_counter() - t_sim0
-                bar.set_postfix_str(f"t={rows[-1]['t']:.3f}s {(sim.steps - steps0) / max(el, 1e-9):.0f} steps/s "
-                                    f"frag={rows[-1]['fragments']}", refresh=False)
+                bar.set_postfix_str(f"t={rows[-1]['t']:.3f}s {(sim.steps - sess_steps0) / max(el, 1e-9):.0f} "
+                                    f"steps/s frag={rows[-1]['fragments']}", refresh=False)
                 bar.update(1)
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        if renderer is not None:
+            renderer.close(discard=True)
+        sim.close()
+        where = (f"the last checkpoint is frame {last_ck}: continue with `tcement run --resume {out}`"
+                 if last_ck is not None else "no checkpoint was written yet")
+        raise RunInterrupted(f"run interrupted at frame {f} of {nframes}; {where}") from None
     except Exception as e:  # SimulationBlowUp and friends: keep what was measured
         error = e
     finally:
@@ -496,6 +699,7 @@ def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: boo
         renderer.close(discard=error is not None)
     wall = time.perf_counter() - t_start
     steps = sim.steps - steps0
+    sess_steps = sim.steps - sess_steps0
     stats = sim.stats()
     breaks = sim.break_log()
     atom = sim.model.np["atom"]
@@ -507,6 +711,11 @@ def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: boo
     _atomic_write(out / "breaks.csv", _csv_text(breaks, ["step", "t", "link", "mass_i", "mass_j", "atom_i",
                                                          "atom_j", "level", "x", "y", "z"]))
     _atomic_write(out / "metrics.csv", _csv_text(rows, METRIC_COLUMNS))
+    final = sim.get_state()
+    final["positions"] = sim.positions()
+    final["previous_positions"] = sim.previous_positions()
+    final["time"] = np.array(sim.time)
+    _save_npz(out / "state_final.npz", final)
     summary = {
         "name": cfg.name,
         "description": cfg.description,
@@ -520,7 +729,7 @@ def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: boo
         "dt": s.dt,
         "stability_dt": info.stability_dt,
         "precision": s.precision,
-        "arch": arch or s.arch,
+        "arch": arch,
         "fps": o.fps,
         "frames": len(rows),
         "steps_per_frame": steps_per_frame,
@@ -528,10 +737,11 @@ def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: boo
         "duration": rows[-1]["t"],
         "steps": int(sim.steps),
         "steps_after_release": int(steps),
+        "resumed_from_frame": first - 1 if checkpoint is not None else None,
         "build_time_s": build_s,
         "sim_wall_s": sim_s,
         "wall_time_s": wall,
-        "steps_per_s": steps / sim_s if sim_s > 0 else None,
+        "steps_per_s": sess_steps / sim_s if sim_s > 0 and sess_steps else None,
         "broken_links": int(sim.broken_links()),
         "fragments_final": rows[-1]["fragments"],
         "fragment_sizes_final": sorted((len(g) for g in tracker.last.get("frags", [])), reverse=True),
@@ -539,7 +749,7 @@ def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: boo
         "t_first_break": (breaks[0]["t"] if breaks else None),
         "energy_final": {k: float(v) for k, v in sim.energy().items()},
         "grid": stats,
-        "rendered_frames": renderer.count if renderer is not None else 0,
+        "rendered_frames": (renderer.count + renderer.replayed) if renderer is not None else 0,
         "render_time_s": renderer.frame_s if renderer is not None else 0.0,
         "still": str(still_path) if still_path else None,
         "error": None if error is None else f"{type(error).__name__}: {error}",
@@ -557,6 +767,9 @@ def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: boo
             log(f"plots skipped: {type(e).__name__}: {e}")
     sim.close()
     if error is not None:
+        log(f"the run stopped at frame {len(rows) - 1} of {nframes}; what was measured until then is in {out}")
         raise error
+    if (out / CHECKPOINT_DIR).exists():
+        shutil.rmtree(out / CHECKPOINT_DIR)
     summary["out_dir"] = str(out)
     return summary

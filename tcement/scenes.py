@@ -353,25 +353,29 @@ def build_scene(cfg, arch: str | None = None, threads: int | None = None):
     probe.medium_damping = medium + (s.settle_damping if settle else 0.0)
     bound = probe.max_stable_dt()
     info.stability_dt = bound
-    if s.dt > bound:
+    check = s.check_stability
+    if check and s.dt > bound:
         raise config_error(cfg, "simulation.dt", f"{s.dt:g} s is over the stability bound {bound:.4g} s of this "
                                                  f"scene (stiffest mass: links, cement, ground and contacts); "
                                                  f"use dt <= {bound:.4g}")
     if settle:
         b.medium_damping = medium + s.settle_damping
-        sim = b.finalize(dt=s.dt, precision=s.precision, arch=arch, threads=threads, substeps=s.substeps)
+        sim = b.finalize(dt=s.dt, precision=s.precision, arch=arch, threads=threads, substeps=s.substeps,
+                         check_stability=check)
         sim.step(int(round(s.settle_time / s.dt)))
         # the medium goes back to normal: sim.cement rebuilds the model from the builder
         b.medium_damping = medium
         if cement_args is not None:
-            new = sim.cement(cement_args[0], contact_distance=cement_args[1], regions=cement_args[2])
+            new = sim.cement(cement_args[0], contact_distance=cement_args[1], regions=cement_args[2],
+                             check_stability=check)
         else:
             new = np.zeros(0)
-            _rebuild_without_cement(sim)
+            _rebuild_without_cement(sim, check)
     else:
         new = (b.cement(cement_args[0], contact_distance=cement_args[1], regions=cement_args[2])
                if cement_args is not None else np.zeros(0))
-        sim = b.finalize(dt=s.dt, precision=s.precision, arch=arch, threads=threads, substeps=s.substeps)
+        sim = b.finalize(dt=s.dt, precision=s.precision, arch=arch, threads=threads, substeps=s.substeps,
+                         check_stability=check)
     info.cement_links = int(len(new))
     info.release_time = sim.time
     p = cfg.environment.pendulum
@@ -385,9 +389,9 @@ def build_scene(cfg, arch: str | None = None, threads: int | None = None):
     return sim
 
 
-def _rebuild_without_cement(sim):
+def _rebuild_without_cement(sim, check_stability: bool = True):
     """After a settle stage without cement: rebuild the model so the medium viscosity is back to
     normal (``sim.cement`` with no pair does exactly that)."""
     import tcement as tc
 
-    sim.cement(tc.Cement(stiffness=0.0), contact_distance=1e-12)
+    sim.cement(tc.Cement(stiffness=0.0), contact_distance=1e-12, check_stability=check_stability)

@@ -140,6 +140,98 @@ class Simulation:
             )
         return self
 
+    # ------------------------------------------------------------------ snapshots
+    #: Per-step fields of the device environment that a snapshot carries (neighbour lists,
+    #: grid, the positions at the last grid build and the rebuild counters' device side).
+    ENV_STATE_FIELDS = ("build_pos", "nbr_list", "nbr_count", "cell_count", "cell_items", "flags", "maxes")
+    ENV_STATE_COUNTERS = ("built", "rebuilds", "skin_violations", "grid_growths")
+
+    def fingerprint(self) -> str:
+        """A hash (hex) of what the dynamics depend on: masses, fixed flags, every link's pair,
+        type and parameters, gravity, damping, precision and dt. Two simulations with the same
+        fingerprint step the same way from the same state."""
+        import hashlib
+
+        h = hashlib.sha256()
+        t = self.model.links
+        m = self.model.np
+        for a in (m["mass"], m["fixed"], m["atom"], t.pairs, t.type, t.rest, t.k, t.z, t.kc, t.kr, t.dpeak,
+                  t.dbreak, t.dfree, np.asarray(self.model.gravity, np.float64)):
+            a = np.ascontiguousarray(np.asarray(a))
+            h.update(str(a.dtype).encode() + str(a.shape).encode())
+            h.update(a.tobytes())
+        h.update(f"{self.model.precision}|{self.dt!r}|{self.model.medium_damping!r}|{self.solver.fused}".encode())
+        return h.hexdigest()
+
+    def get_state(self) -> dict:
+        """Every per-step quantity of the run as numpy arrays, in the model's own precision:
+        the three position buffers and which one is X(n), the step counter, the per-link latch,
+        break step and break position, the blow-up flag, and the collision grid and neighbour
+        lists with their counters. :meth:`set_state` on a simulation built the same way (same
+        :meth:`fingerprint`) continues bit for bit as if it had never stopped."""
+        self._check_alive()
+        S = self.state
+        out = {"fingerprint": np.array(self.fingerprint()), "n": np.array(self.model.n),
+               "nl": np.array(self.model.nl), "cur": np.array(S.cur), "step": np.array(S.step),
+               "X": S.X.to_numpy(), "link_state": S.link_state.to_numpy(),
+               "link_break_step": S.link_break_step.to_numpy(), "link_break_pos": S.link_break_pos.to_numpy(),
+               "blowup": np.array(int(S.blowup[None]), dtype=np.int64)}
+        env = self.solver.env
+        if env is not None:
+            out["env.capacity"] = np.array(env.capacity)
+            for name in self.ENV_STATE_FIELDS:
+                out[f"env.{name}"] = getattr(env, name).to_numpy()
+            for name in self.ENV_STATE_COUNTERS:
+                out[f"env.{name}"] = np.array(int(getattr(env, name)))
+        return out
+
+    def set_state(self, snap: dict) -> None:
+        """Restore a snapshot from :meth:`get_state` (see there). Raises ValueError when it was
+        taken from another scene, precision or time step."""
+        self._check_alive()
+        try:
+            fp = str(np.asarray(snap["fingerprint"]))
+        except KeyError:
+            raise ValueError("not a tcement simulation snapshot (no fingerprint)") from None
+        if fp != self.fingerprint():
+            raise ValueError("the snapshot was taken from another scene (masses, links, precision or dt "
+                             "differ), so it cannot continue this simulation")
+        S = self.state
+        env = self.solver.env
+        has_env = "env.capacity" in snap
+        if has_env != (env is not None):
+            raise ValueError("the snapshot's environment (ground, contacts, anchors) does not match this scene")
+        if env is not None:
+            cap = int(snap["env.capacity"])
+            if cap != env.capacity:  # the run had grown its grid cells: grow ours the same way
+                from .environment import make_environment
+
+                env.destroy()
+                self.solver.env = make_environment(self.builder, self.model, S, self.dt, capacity=cap)
+                self.solver._tree.destroy()
+                self.solver._build()
+                env = self.solver.env
+
+        def load(field, arr, name):
+            arr = np.asarray(arr)
+            ref = field.to_numpy()
+            if arr.shape != ref.shape or arr.dtype != ref.dtype:
+                raise ValueError(f"snapshot field {name}: {arr.dtype}{list(arr.shape)} does not match "
+                                 f"{ref.dtype}{list(ref.shape)}")
+            field.from_numpy(arr)
+
+        for name in ("X", "link_state", "link_break_step", "link_break_pos"):
+            load(getattr(S, name), snap[name], name)
+        S.cur = int(snap["cur"])
+        S.step = int(snap["step"])
+        S.blowup[None] = int(snap["blowup"])
+        if env is not None:
+            for name in self.ENV_STATE_FIELDS:
+                load(getattr(env, name), snap[f"env.{name}"], f"env.{name}")
+            for name in self.ENV_STATE_COUNTERS:
+                v = int(snap[f"env.{name}"])
+                setattr(env, name, bool(v) if name == "built" else v)
+
     # ------------------------------------------------------------------ reading
     def positions(self) -> np.ndarray:
         """X(n), (N, 3) float64 copy, m."""
@@ -215,10 +307,11 @@ class Simulation:
 
     # ------------------------------------------------------------------ cement & fracture
     def cement(self, params, contact_distance: float, atoms=None, atom_pairs=None, regions=(),
-               level: int = 1, between: str = "atoms") -> np.ndarray:
+               level: int = 1, between: str = "atoms", check_stability: bool = True) -> np.ndarray:
         """The instantaneous cement set on the running simulation, between two steps, at the
         current (settled) positions: same arguments as :meth:`SceneBuilder.cement`. The state
-        (X(n), X(n-1), step, link states) carries over bit for bit. Returns the new link ids."""
+        (X(n), X(n-1), step, link states) carries over bit for bit. Returns the new link ids.
+        ``check_stability=False`` accepts a cement too stiff for the current dt."""
         from .cement import add_cement
 
         self._check_alive()
@@ -232,7 +325,7 @@ class Simulation:
         new = add_cement(b, params, contact_distance, positions=x, atoms=atoms, atom_pairs=atom_pairs,
                          regions=regions, level=level, between=between)
         report = self.stability_report(b)
-        if self.dt > report.dt_max:
+        if check_stability and self.dt > report.dt_max:
             b._links, b._nl = saved, saved_nl
             raise stability.UnstableTimeStep(
                 f"cementing would make the time step {self.dt:.6g} s unstable (bound "

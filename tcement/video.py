@@ -72,10 +72,14 @@ class FrameWriter:
     must have the size of the first. ``close()`` finishes the files (also on ``with`` exit; on an
     exception inside the ``with`` block the partial MP4 is removed). ``crf``: x264 quality
     (lower is better, 18 is visually lossless). ``png_compression``: zlib level 0..9.
+    ``frame_dir``: where the PNGs go (default ``out_dir/frames``). ``start``: continue a stopped
+    run at this frame index; frames ``0 .. start-1`` must already be PNGs in ``frame_dir`` and are
+    fed to the new MP4 first (``flush()`` before a checkpoint makes sure they are on disk).
     """
 
     def __init__(self, out_dir, fps: float = 25, video_name: str = "name.mp4", frames: bool = True,
-                 video: bool = True, crf: int = 18, png_compression: int = 1, background: bool = True):
+                 video: bool = True, crf: int = 18, png_compression: int = 1, background: bool = True,
+                 frame_dir=None, start: int = 0):
         try:
             fps = float(fps)
         except (TypeError, ValueError):
@@ -94,7 +98,7 @@ class FrameWriter:
         self.video = bool(video)
         self.crf = int(crf)
         self.png_compression = int(png_compression)
-        self.frame_dir = self.out_dir / "frames"
+        self.frame_dir = self.out_dir / "frames" if frame_dir is None else Path(frame_dir).absolute()
         self.video_path = self.out_dir / video_name
         self.partial_path = self.out_dir / (video_name + ".partial")
         self.count = 0
@@ -105,12 +109,49 @@ class FrameWriter:
         self._queue: queue.Queue | None = None
         self._thread: threading.Thread | None = None
         self.out_dir.mkdir(parents=True, exist_ok=True)
+        start = int(start)
+        if start < 0:
+            raise ValueError(f"start must be a frame index >= 0, got {start}")
+        if start and not self.frames:
+            raise ValueError("resuming at a frame needs the PNG frames (frames=True): the video is "
+                             "encoded again from them")
         if self.frames:
             self.frame_dir.mkdir(parents=True, exist_ok=True)
+            if start:
+                self._replay(start)
             if background:
                 self._queue = queue.Queue(maxsize=8)
                 self._thread = threading.Thread(target=self._png_worker, name="tcement-png", daemon=True)
                 self._thread.start()
+
+    def _replay(self, start: int) -> None:
+        """Continue a stopped run at frame ``start``: frames 0..start-1 are already PNGs in
+        ``frame_dir``; they are checked and fed to a new video encoder (PNG is lossless, so the
+        MP4 gets exactly the pixels an uninterrupted run gave it)."""
+        import imageio.v3 as iio
+
+        for idx in range(start):
+            path = self.frame_dir / FRAME_PATTERN.format(idx)
+            if not path.is_file():
+                raise FileNotFoundError(f"{path}: frame {idx} is missing, so the run cannot be resumed at frame "
+                                        f"{start} (its frames were removed)")
+            f = _as_frame(iio.imread(path))
+            h, w = f.shape[:2]
+            if self.size is None:
+                self.size = (w, h)
+                if self.video:
+                    self._open_video(w, h)
+            elif self.size != (w, h):
+                raise ValueError(f"{path} is {w}x{h}, frame 0 is {self.size[0]}x{self.size[1]}")
+            if self.video:
+                self._writer.send(np.ascontiguousarray(pad_even(f)))
+        self.count = start
+
+    def flush(self) -> None:
+        """Wait until every PNG given so far is on disk (raises a pending write error)."""
+        if self._queue is not None:
+            self._queue.join()
+        self._raise_pending()
 
     # ------------------------------------------------------------------ PNG thread
     def _png_worker(self) -> None:
