@@ -147,7 +147,8 @@ class Environment:
         self.nbr_list = _field(fb, ti.i32, n * self.list_capacity if self.has_contacts else 1)
         self.nbr_count = _field(fb, ti.i32, n if self.has_contacts else 1)
         self.flags = ti.field(ti.i32, shape=4)  # 0 overflow, 1 skin violations
-        self.maxes = ti.field(R, shape=2)  # max displacement since build, max step displacement
+        # max displacement since build, max step displacement, skin violation seen (0/1): one read
+        self.maxes = ti.field(R, shape=3)
         # grid geometry
         if self.has_contacts:
             pos = builder.positions()
@@ -319,6 +320,7 @@ class Environment:
             for _ in range(1):
                 maxes[0] = 0.0
                 maxes[1] = 0.0
+                maxes[2] = ti.cast(flags[1], maxes.dtype)
             for i in range(n):
                 if collide[i] != 0 and is_big[i] == 0:
                     d = (X[bc, i] - build_pos[i]).norm()
@@ -338,10 +340,9 @@ class Environment:
         x, xp = state.b_cur, state.b_prev
         budget = 0.5 * self.builder.collisions.skin
         self._measure(x, xp)
-        dmax, smax = (float(v) for v in self.maxes.to_numpy())
+        dmax, smax, viol = (float(v) for v in self.maxes.to_numpy())
         # Displacement per step may grow within a launch (impacts): allow 2x the current one.
-        flags = self.flags.to_numpy()
-        violated = flags[1] != 0
+        violated = viol != 0.0
         if violated:
             self.skin_violations += 1
             self.flags[1] = 0

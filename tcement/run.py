@@ -111,8 +111,11 @@ def prepare_output(out: Path, force: bool) -> Path:
         for name in OUTPUT_NAMES:
             (out / name).unlink(missing_ok=True)
         for sub in ("frames", "plots", CHECKPOINT_DIR):
-            if (out / sub).is_dir():
-                shutil.rmtree(out / sub)
+            p = out / sub
+            if p.is_symlink():  # never follow a link out of the folder the user named
+                p.unlink()
+            elif p.is_dir():
+                shutil.rmtree(p)
         for p in out.glob("*.mp4"):
             p.unlink()
         for p in out.glob("still_*.png"):

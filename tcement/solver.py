@@ -18,6 +18,11 @@ from .model import Model, State
 POSITION_LIMIT = 1.0e6  # m: a mass further than this from the origin counts as a blow-up
 
 
+#: Steps per launch of the middle kernel, used when a full fused launch is not safe (fast masses
+#: between two collision-grid checks) but a few steps are.
+MID_FUSED = 3
+
+
 class Solver:
     """Compiles the step kernels of one model. ``fused`` (a multiple of 3) steps per launch."""
 
@@ -30,6 +35,7 @@ class Solver:
         if int(substeps) < 1:
             raise ValueError(f"substeps must be >= 1, got {substeps!r}")
         self.fused = int(substeps)
+        self.launches = {"fused": 0, "mid": 0, "one": 0}  # kernel launches of each size so far
         self.builder = builder
         self.env = make_environment(builder, model, state, dt) if builder is not None else None
         self._build()
@@ -189,8 +195,16 @@ class Solver:
         def advance_one(b0: ti.i32, step0: ti.i32):
             substep(b0, (b0 + 1) % 3, (b0 + 2) % 3, step0)
 
+        @ti.kernel
+        def advance_mid(b0: ti.i32, step0: ti.i32):
+            for s in ti.static(range(MID_FUSED)):
+                substep((b0 + s) % 3, (b0 + s + 1) % 3, (b0 + s + 2) % 3, step0 + s)
+
         self._advance_fused = advance_fused
         self._advance_one = advance_one
+        # compiled on first use only (Taichi compiles at the first call): scenes whose masses
+        # move fast for a while (impacts) run MID_FUSED steps per launch instead of single ones
+        self._advance_mid = advance_mid if self.fused > MID_FUSED else None
 
     # ------------------------------------------------------------------ stepping
     def _plan(self, want: int) -> int:
@@ -214,11 +228,21 @@ class Solver:
             k = self._plan(min(self.fused, left) if left >= self.fused else left)
             k = max(1, min(k, left))
             if k == self.fused:
+                self.launches["fused"] += 1
                 self._advance_fused(S.b_prev, S.step)
                 S.cur = (S.cur + k) % 3
                 S.step += k
             else:
-                for _ in range(k):
+                m = k
+                if self._advance_mid is not None:
+                    while m >= MID_FUSED:
+                        self.launches["mid"] += 1
+                        self._advance_mid(S.b_prev, S.step)
+                        S.cur = (S.cur + MID_FUSED) % 3
+                        S.step += MID_FUSED
+                        m -= MID_FUSED
+                for _ in range(m):
+                    self.launches["one"] += 1
                     self._advance_one(S.b_prev, S.step)
                     S.cur = (S.cur + 1) % 3
                     S.step += 1

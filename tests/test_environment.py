@@ -224,3 +224,30 @@ def test_heavy_pendulum_hits_column_no_nan_no_energy_gain():
         es.append(sim.energy()["total"])
     assert max(es) <= e0 * (1 + 1e-3) + 1e-6
     assert sim.broken_links() > 0  # it did hit and break the column
+
+
+def test_fused_middle_and_single_launches_give_the_same_bits():
+    """Fast masses make the solver split a fused launch into 3-step and 1-step launches between
+    grid checks; the result must not depend on how the steps were launched."""
+    sims = []
+    for substeps in (9, 1):
+        b = random_contact_scene(3, "grid")
+        sims.append(b.finalize(dt=1e-4, precision="f64", check_stability=False, substeps=substeps))
+    fast, single = sims
+    # speeds at which 9 steps between grid checks are not safe but 3 are: the solver allows
+    # 2 * k * (step displacement) <= skin / 2, so aim at k = 5
+    skin = fast.builder.collisions.skin
+    v = fast.velocities()
+    v *= (skin / 2 / (2 * 5) / 1e-4) / np.linalg.norm(v, axis=1, keepdims=True)
+    for s in sims:
+        s.set_velocities(v)
+    for _ in range(10):
+        fast.step(27)
+        single.step(27)
+        assert np.array_equal(fast.positions(), single.positions())
+        assert np.array_equal(fast.previous_positions(), single.previous_positions())
+    used = fast.solver.launches
+    assert used["mid"] > 0 and used["one"] > 0, used
+    assert single.solver.launches["mid"] == 0
+    for s in sims:
+        s.close()
