@@ -24,6 +24,7 @@ import numpy as np
 import taichi as ti
 
 from . import links as L
+from .model import fill_field
 
 MAX_NEIGHBOURS = 32  # initial length of a mass's neighbour list (grows on overflow)
 KISSING = 12  # worst-case simultaneous contacts per mass counted in the stability bound
@@ -181,9 +182,7 @@ class Environment:
 
         # fill
         def put(f, arr):
-            buf = f.to_numpy()
-            buf[: len(arr)] = arr
-            f.from_numpy(buf)
+            fill_field(f, arr, len(arr))
 
         put(self.radius, radius)
         gr = np.zeros(n)

@@ -40,6 +40,21 @@ def build_csr(n: int, pairs: np.ndarray):
     return (start.astype(np.int32), other[order].astype(np.int32), lid[order].astype(np.int32))
 
 
+def fill_field(f, arr, n: int) -> None:
+    """Write ``arr`` into the first ``n`` rows of field ``f`` (the rest zero) with one
+    ``from_numpy``: no read back first (each Taichi copy kernel compiles once per field)."""
+    if not n:
+        return
+    from taichi.lang.util import to_numpy_type
+
+    shape = tuple(f.shape)
+    if isinstance(f, ti.lang.matrix.MatrixField):
+        shape += (f.n,) if f.ndim == 1 else (f.n, f.m)
+    buf = np.zeros(shape, dtype=to_numpy_type(f.dtype))
+    buf[:n] = arr
+    f.from_numpy(buf)
+
+
 def _field(fb, dtype, n, vec=0):
     if vec:
         f = ti.Vector.field(vec, dtype=dtype)
@@ -106,11 +121,7 @@ class Model:
         self.link_dfree = _field(fb, R, nc)
         self._tree = fb.finalize()
 
-        def put(f, arr, n):
-            if n:
-                buf = f.to_numpy()
-                buf[:n] = arr
-                f.from_numpy(buf)
+        put = fill_field
 
         inv = np.where(fixed, 0.0, 1.0 / m)
         put(self.mass, m, self.n)
