@@ -49,24 +49,14 @@ def has_contacts(sim) -> bool:
 
 
 def warm_up(sim, all_variants: bool) -> float:
-    """Compile the step kernels before timing; returns the seconds it took. The solver passes
-    its three rotating position buffers to the kernels as template arguments, so each rotation
-    (and the single-step kernel used when contacts move fast) is a separate compilation.
-    ``all_variants`` compiles all six (3 fused + 3 single: 3 * (fused + 1) steps, back to the
-    same rotation); otherwise only the fused kernel of the current rotation."""
-    fused = sim.solver.fused
-    env = sim.solver.env
+    """Compile the step kernels before timing; returns the seconds it took. ``all_variants``
+    (scenes with contacts, whose fast phases use them): the grid build and check and the fused,
+    3-step and single-step kernels (``Solver.compile_kernels``); otherwise only the fused one."""
     t0 = time.perf_counter()
     if all_variants:
-        for _ in range(3):
-            for n in (fused, 1):
-                # Force a collision-grid rebuild in this rotation too (its kernels take the
-                # position buffers as template arguments as well).
-                if env is not None and hasattr(env, "built"):
-                    env.built = False
-                sim.step(n)
+        sim.solver.compile_kernels()
     else:
-        sim.step(fused)
+        sim.step(sim.solver.fused)
     return time.perf_counter() - t0
 
 

@@ -217,6 +217,30 @@ class Solver:
                 return k
             self._grow_grid()
 
+    def _launch(self, kind: str) -> None:
+        """One launch of the fused, middle or single-step kernel, and its bookkeeping."""
+        S = self.state
+        kernel, k = {"fused": (self._advance_fused, self.fused), "mid": (self._advance_mid, MID_FUSED),
+                     "one": (self._advance_one, 1)}[kind]
+        self.launches[kind] += 1
+        kernel(S.b_prev, S.step)
+        S.cur = (S.cur + k) % 3
+        S.step += k
+
+    def compile_kernels(self) -> int:
+        """Compile every kernel a run may launch (grid build and check, fused, middle and single
+        step) by launching each once; advances the state by the steps taken (returned). For
+        benchmarks that time stepping alone."""
+        S = self.state
+        s0 = S.step
+        if self.env is not None and self.env.has_contacts:
+            self.env.built = False
+        self._plan(self.fused)
+        for kind in ("fused", "mid", "one"):
+            if kind != "mid" or self._advance_mid is not None:
+                self._launch(kind)
+        return S.step - s0
+
     def advance(self, nsteps: int) -> None:
         """Advance ``nsteps`` steps. Positions stay on the device. Steps run ``fused`` per launch;
         when masses move too fast for a fused launch between two grid checks, the safe number of
@@ -228,24 +252,15 @@ class Solver:
             k = self._plan(min(self.fused, left) if left >= self.fused else left)
             k = max(1, min(k, left))
             if k == self.fused:
-                self.launches["fused"] += 1
-                self._advance_fused(S.b_prev, S.step)
-                S.cur = (S.cur + k) % 3
-                S.step += k
+                self._launch("fused")
             else:
                 m = k
                 if self._advance_mid is not None:
                     while m >= MID_FUSED:
-                        self.launches["mid"] += 1
-                        self._advance_mid(S.b_prev, S.step)
-                        S.cur = (S.cur + MID_FUSED) % 3
-                        S.step += MID_FUSED
+                        self._launch("mid")
                         m -= MID_FUSED
                 for _ in range(m):
-                    self.launches["one"] += 1
-                    self._advance_one(S.b_prev, S.step)
-                    S.cur = (S.cur + 1) % 3
-                    S.step += 1
+                    self._launch("one")
             done += k
             if S.blowup[None] != np.iinfo(np.int64).max:
                 return
