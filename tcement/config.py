@@ -15,7 +15,9 @@ Units are SI (m, kg, s, N/m, N*s/m) unless a field says otherwise (angles are in
 each field's description states its unit. ``load_config(path, overrides=["a.b=1"])`` returns a
 validated :class:`Config`; every problem raises :class:`ConfigError` (a ``ValueError``) whose
 message is one line naming the file, the YAML line where known, the dotted key path, the bad
-value and what is allowed.
+value and what is allowed. Scenes and runs too big to be meant are refused before anything is
+built (MAX_MASSES masses, MAX_ATOMS atoms, MAX_FRAMES frames, MAX_STEPS time steps; coordinates within
+MAX_COORDINATE).
 """
 
 from __future__ import annotations
@@ -32,10 +34,22 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, ValidationE
 __all__ = ["Config", "ConfigError", "load_config", "parse_config", "apply_overrides", "parse_override",
            "dump_config", "AtomSpec", "CementSpec", "RegionSpec", "ColumnSpec", "WallSpec", "PileSpec",
            "BlockSpec", "SceneSpec", "EnvironmentSpec", "SimulationSpec", "OutputSpec", "key_lines",
-           "MAX_CONFIG_BYTES"]
+           "MAX_CONFIG_BYTES", "MAX_MASSES", "MAX_ATOMS", "MAX_FRAMES", "MAX_STEPS", "MAX_SUBSTEPS", "MAX_HELIX_MASSES",
+           "MAX_COORDINATE"]
 
 #: Config files larger than this are refused (a scene description is a few kB).
 MAX_CONFIG_BYTES = 1_000_000
+#: Largest scene and run a config may ask for: masses and atoms (counted from the scene section
+#: before anything is built; placing atoms costs more than linear in their number), frames
+#: (duration x fps), time steps (settle + run; the engine counts steps in 32 bits), steps fused in
+#: one kernel (a static unroll: compile time grows with it), masses of a helix atom (its prestress
+#: is a dense least-squares problem, cubic in the masses).
+MAX_MASSES = 2_000_000
+MAX_ATOMS = 10_000
+MAX_FRAMES = 1_000_000
+MAX_STEPS = 1_000_000_000
+MAX_SUBSTEPS = 32
+MAX_HELIX_MASSES = 500
 #: YAML nesting / alias limits (refuse "billion laughs" style documents).
 _MAX_DEPTH = 32
 _MAX_NODES = 50_000
@@ -54,7 +68,25 @@ class ConfigError(ValueError):
 
 # --------------------------------------------------------------------------- YAML
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that also reads ``1e-4`` (no dot) as a float, like YAML 1.2 does."""
+    """SafeLoader that also reads ``1e-4`` (no dot) as a float, like YAML 1.2 does, and reports a
+    scalar it cannot convert (``!!float x``, a 5000-digit integer, ``2001-13-45``) as a YAML error
+    at its line instead of a bare ValueError."""
+
+    def construct_object(self, node, deep=False):
+        try:
+            return super().construct_object(node, deep=deep)
+        except yaml.YAMLError:
+            raise
+        except (ValueError, TypeError, AttributeError, OverflowError, IndexError, KeyError) as e:
+            tag = node.tag.rsplit(":", 1)[-1] if isinstance(node.tag, str) else "value"
+            value = node.value if isinstance(node, yaml.ScalarNode) else f"<{type(node).__name__}>"
+            digits = sum(ch.isdigit() for ch in value) if isinstance(value, str) else 0
+            if tag == "int" and digits > 4000:
+                why = f"an integer of {digits} digits is far too long"
+            else:
+                why = " ".join(str(e).split()) or type(e).__name__
+            raise yaml.constructor.ConstructorError(
+                None, None, f"cannot read the {tag} {_short(value)}: {why}", node.start_mark) from None
 
 
 _Loader.add_implicit_resolver(
@@ -83,6 +115,19 @@ def _check_tree(node, depth=0, count=None) -> None:
     elif isinstance(node, yaml.SequenceNode):
         for v in node.value:
             _check_tree(v, depth + 1, count)
+
+
+def _check_nesting(text: str) -> None:
+    """Refuse a document nested far deeper than ``_MAX_DEPTH`` from its event stream (the parser
+    is iterative: such a document never reaches the recursive composer)."""
+    depth = 0
+    for ev in yaml.parse(text, Loader=_Loader):
+        if isinstance(ev, yaml.CollectionStartEvent):
+            depth += 1
+            if depth > _MAX_DEPTH + 1:
+                raise ConfigError(f"the document is nested deeper than {_MAX_DEPTH} levels")
+        elif isinstance(ev, yaml.CollectionEndEvent):
+            depth -= 1
 
 
 def key_lines(text: str) -> dict:
@@ -124,16 +169,22 @@ def _yaml_problem(err: yaml.YAMLError) -> tuple[str, int | None]:
     return " ".join(msg.split()), line
 
 
+def _load_checked(text: str):
+    """yaml.load after the nesting, node-count and alias checks (ConfigError / YAMLError)."""
+    _check_nesting(text)
+    node = yaml.compose(text, Loader=_Loader)
+    if node is not None:
+        _check_tree(node)
+    return yaml.load(text, Loader=_Loader)
+
+
 def load_yaml_text(text: str, source: str = "<string>"):
     """Parse YAML text into plain Python data (ConfigError on bad YAML)."""
     if len(text.encode("utf-8", "replace")) > MAX_CONFIG_BYTES:
         raise ConfigError(f"{source}: the file is larger than {MAX_CONFIG_BYTES} bytes; "
                           "a scene config is a few kB", path=source)
     try:
-        node = yaml.compose(text, Loader=_Loader)
-        if node is not None:
-            _check_tree(node)
-        data = yaml.load(text, Loader=_Loader)
+        data = _load_checked(text)
     except ConfigError as e:
         raise ConfigError(f"{source}: {e}", path=source) from None
     except yaml.YAMLError as e:
@@ -148,10 +199,15 @@ def load_yaml_text(text: str, source: str = "<string>"):
 # --------------------------------------------------------------------------- field types
 def _number(v):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ValueError(f"expected a number, got {type(v).__name__} {v!r}")
-    if not math.isfinite(float(v)):
+        raise ValueError(f"expected a number, got {type(v).__name__} {_short(v)}")
+    try:
+        f = float(v)
+    except OverflowError:  # an integer beyond the float range (pydantic only reports ValueError)
+        raise ValueError(f"expected a finite number, got an integer of about {int(abs(v).bit_length() * 0.30103) + 1} "
+                         "digits, beyond the range of a float") from None
+    if not math.isfinite(f):
         raise ValueError(f"expected a finite number, got {v!r}")
-    return float(v)
+    return f
 
 
 def _integer(v):
@@ -175,6 +231,18 @@ Int = Annotated[int, BeforeValidator(_integer)]
 Bool = Annotated[bool, BeforeValidator(_boolean)]
 Vec3 = tuple[Num, Num, Num]
 
+#: Bound on every coordinate of a position (m), velocity (m/s), gravity (m/s^2), rotation vector
+#: (degrees) and direction: far inside the engine's blow-up limit (1e6 m) and the float range.
+MAX_COORDINATE = 1e4
+
+
+def _bounded3(limit: float):
+    c = Annotated[float, BeforeValidator(_number), Field(ge=-limit, le=limit)]
+    return tuple[c, c, c]
+
+
+Pos3 = _bounded3(MAX_COORDINATE)
+
 
 def _f(default, description: str, **kw):
     return Field(default, description=description, **kw)
@@ -192,22 +260,23 @@ class AtomSpec(_Spec):
     """One kind of unbreakable atom (tcement.atoms.catalog())."""
 
     type: Literal[ATOM_TYPES] = _f("hex_triple", "atom kind from the catalog (tcement atoms lists them)")
-    mesh: Num = _f(0.01, "mesh length: the unit link length of the atom, m", gt=0, le=10.0)
+    mesh: Num = _f(0.01, "mesh length: the unit link length of the atom, m (1e-6 to 10)", ge=1e-6, le=10.0)
     mass: Num = _f(0.005, "mass of each point of the atom, kg", gt=0, le=1e4)
     stiffness: Num = _f(5000.0, "stiffness of every link inside the atom, N/m", gt=0, le=1e9)
     damping: Num = _f(0.5, "viscosity of every link inside the atom, N*s/m", ge=0, le=1e6)
     prestress: Num = _f(0.01, "prestress: largest relative strain |L - L0| / L of a link, dimensionless",
                         ge=0, lt=0.2)
-    n_masses: Optional[Int] = _f(None, "helix only: number of masses (default 100)", ge=4, le=100_000)
+    n_masses: Optional[Int] = _f(None, "helix only: number of masses (default 100; its prestress costs n^3 to "
+                                       "build, about 1 s at the largest)", ge=5, le=MAX_HELIX_MASSES)
 
 
 class BlockSpec(_Spec):
     """One atom placed by hand."""
 
     atom: AtomSpec = _f(AtomSpec(), "the atom")
-    position: Vec3 = _f((0.0, 0.0, 0.0), "where the atom's local origin goes, m")
-    rotation: Vec3 = _f((0.0, 0.0, 0.0), "rotation vector (axis * angle), degrees")
-    velocity: Vec3 = _f((0.0, 0.0, 0.0), "initial velocity of every mass, m/s")
+    position: Pos3 = _f((0.0, 0.0, 0.0), "where the atom's local origin goes, m (each within +-1e4)")
+    rotation: Pos3 = _f((0.0, 0.0, 0.0), "rotation vector (axis * angle), degrees (each within +-1e4)")
+    velocity: Pos3 = _f((0.0, 0.0, 0.0), "initial velocity of every mass, m/s (each within +-1e4)")
     fixed: Bool = _f(False, "true: every mass of the atom is held fixed (a support)")
     group: Optional[str] = _f(None, "name of a group to put the atom in (for regions, foundations); a fixed "
                                     "block in group 'ceiling' is a hidden support cemented like a ceiling")
@@ -218,7 +287,7 @@ class ColumnSpec(_Spec):
 
     atom: AtomSpec = _f(AtomSpec(), "the atom the column is built of")
     count: Int = _f(7, "number of atoms in the column", ge=1, le=1000)
-    position: Vec3 = _f((0.0, 0.0, 0.0), "local origin of the lowest atom, m")
+    position: Pos3 = _f((0.0, 0.0, 0.0), "local origin of the lowest atom, m (each within +-1e4)")
     yaw: Num = _f(0.0, "rotation of the whole column about the vertical axis, degrees", ge=-360, le=360)
     ceiling: Bool = _f(False, "true: a fixed, hidden copy of the atom nests on top of the column and is "
                               "cemented to it (the paper's invisible ceiling block)")
@@ -232,7 +301,7 @@ class WallSpec(_Spec):
     atom: AtomSpec = _f(AtomSpec(), "the atom the wall is built of (lego, hex_triple or hex_autopiled)")
     rows: Int = _f(5, "number of rows", ge=1, le=1000)
     per_row: Int = _f(6, "atoms per row", ge=1, le=1000)
-    position: Vec3 = _f((0.0, 0.0, 0.0), "local origin of the first atom of the lowest row, m")
+    position: Pos3 = _f((0.0, 0.0, 0.0), "local origin of the first atom of the lowest row, m (each within +-1e4)")
     yaw: Num = _f(0.0, "rotation of the whole wall about the vertical axis, degrees", ge=-360, le=360)
     shift: Optional[Int] = _f(None, "running-bond shift of every other row, in mesh lengths (lego, "
                                     "default 2) or in hexagons of sqrt 3 mesh lengths along the row (hex_triple default 2, "
@@ -245,7 +314,7 @@ class PileSpec(_Spec):
 
     atom: AtomSpec = _f(AtomSpec(), "the atom")
     count: Int = _f(10, "number of atoms", ge=1, le=10_000)
-    center: Vec3 = _f((0.0, 0.0, 0.1), "centre of the drop region's floor, m")
+    center: Pos3 = _f((0.0, 0.0, 0.1), "centre of the drop region's floor, m (each within +-1e4)")
     spread: Num = _f(0.1, "side of the square drop area, m", gt=0, le=1e3)
     spacing: Num = _f(0.05, "vertical distance between successive drops, m", gt=0, le=1e3)
 
@@ -361,15 +430,15 @@ class PendulumSpec(_Spec):
     """The destroyer: a fixed pivot, a heavy bob on a stiff rod, released from an angle."""
 
     enabled: Bool = _f(True, "false: no pendulum")
-    pivot: Vec3 = _f((0.0, 0.0, 0.5), "pivot position, m")
+    pivot: Pos3 = _f((0.0, 0.0, 0.5), "pivot position, m (each within +-1e4)")
     length: Num = _f(0.3, "rod length, m", gt=0, le=1e3)
     bob_mass: Num = _f(1.0, "bob mass, kg", gt=0, le=1e6)
     bob_radius: Optional[Num] = _f(None, "contact radius of the bob, m (default: the collision radius)",
                                    gt=0, le=10.0)
     angle: Num = _f(30.0, "release angle from the vertical, degrees (the bob swings towards +direction)",
                     gt=-180, lt=180)
-    direction: Union[Literal["x", "y", "-x", "-y"], Vec3] = _f(
-        "x", "horizontal swing direction: x, y, -x, -y or a vector")
+    direction: Union[Literal["x", "y", "-x", "-y"], Pos3] = _f(
+        "x", "horizontal swing direction: x, y, -x, -y or a vector (each within +-1e4)")
     rod_stiffness: Optional[Num] = _f(None, "rod stiffness, N/m (default: stretch ~1e-4 L under 5 m g)",
                                       gt=0, le=1e12)
     hold: Bool = _f(True, "true: the bob is held at its release point until the settle stage ends")
@@ -385,7 +454,7 @@ class CollisionSpec(_Spec):
 
 
 class EnvironmentSpec(_Spec):
-    gravity: Vec3 = _f((0.0, 0.0, -9.81), "gravity, m/s^2")
+    gravity: Pos3 = _f((0.0, 0.0, -9.81), "gravity, m/s^2 (each within +-1e4)")
     medium_damping: Num = _f(1e-4, "viscous drag of the medium on every mass, N*s/m", ge=0, le=1e6)
     ground: GroundSpec = _f(GroundSpec(), "the ground plane (one fixed mass underneath)")
     friction: Optional[FrictionSpec] = _f(None, "dry friction on the ground; null: none")
@@ -402,7 +471,8 @@ class SimulationSpec(_Spec):
                                "cement sets, s", ge=0, le=1e4)
     settle_damping: Num = _f(0.0, "extra viscosity on every mass during the settle stage only "
                                   "(a mason's hand), N*s/m", ge=0, le=1e6)
-    substeps: Int = _f(9, "time steps fused into one kernel launch", ge=1, le=999)
+    substeps: Int = _f(9, "time steps fused into one kernel launch (unrolled: the compile time grows with it)",
+                       ge=1, le=MAX_SUBSTEPS)
     precision: Literal["f32", "f64"] = _f("f32", "floating-point precision of the simulation")
     arch: Literal["cpu", "vulkan", "cuda"] = _f("cpu", "Taichi backend")
     threads: Optional[Int] = _f(None, "CPU threads (default: all)", ge=1, le=1024)
@@ -412,8 +482,8 @@ class SimulationSpec(_Spec):
 
 
 class CameraSpec(_Spec):
-    position: Optional[Vec3] = _f(None, "camera position, m (default: automatic framing)")
-    lookat: Optional[Vec3] = _f(None, "point looked at, m (default: the scene's centre)")
+    position: Optional[Pos3] = _f(None, "camera position, m (default: automatic framing; each within +-1e4)")
+    lookat: Optional[Pos3] = _f(None, "point looked at, m (default: the scene's centre; each within +-1e4)")
     up: Vec3 = _f((0.0, 0.0, 1.0), "up vector")
     fov: Num = _f(40.0, "vertical field of view, degrees", gt=1, lt=179)
 
@@ -506,8 +576,11 @@ def _allowed(loc, err) -> str:
         return ""
     if t == "literal_error" and "expected" in ctx:
         return f"allowed: {ctx['expected']}"
-    cls = _model_at(loc[:-1]) if loc else None
-    field = loc[-1] if loc else None
+    key = tuple(loc)
+    while key and isinstance(key[-1], int):  # an item of a list or vector: the field's description
+        key = key[:-1]
+    cls = _model_at(key[:-1]) if key else None
+    field = key[-1] if key else None
     if cls is not None and isinstance(field, str) and field in cls.model_fields:
         d = cls.model_fields[field].description
         if d:
@@ -531,20 +604,38 @@ def _line_for(lines: dict, loc, extra_key: bool) -> int | None:
     return None
 
 
-def format_validation_error(exc: ValidationError, source: str, lines: dict, overridden=()) -> str:
+def _key_loc(loc, data) -> tuple:
+    """``loc`` of a pydantic error without the union branch / function names pydantic puts in it
+    (``function-after[...]``, ``tuple[...]``, ``'x'``): an entry is kept when it is a key (or
+    index) of the data at that point, or looks like a key."""
+    out = []
+    node = data
+    for p in loc:
+        if isinstance(node, dict) and isinstance(p, (str, int)) and p in node:
+            out.append(p)
+            node = node[p]
+        elif isinstance(node, (list, tuple)) and isinstance(p, int) and 0 <= p < len(node):
+            out.append(p)
+            node = node[p]
+        elif isinstance(p, int) or not re.search(r"[\[\]()'-]", str(p)):
+            out.append(p)
+            node = None
+    return tuple(out)
+
+
+def format_validation_error(exc: ValidationError, source: str, lines: dict, overridden=(), data=None) -> str:
     errs = exc.errors(include_url=False)
     msgs = []
     seen = set()
     first_line = None
     for e in errs:
-        loc = tuple(e.get("loc", ()))
-        # pydantic puts the failing union branch / function name in loc: drop non-key entries
-        loc = tuple(p for p in loc if isinstance(p, int) or not re.search(r"[\[\]()'-]", str(p)))
-        path = _fmt_path(loc)
+        loc = _key_loc(tuple(e.get("loc", ())), data)
+        t = e.get("type", "")
+        short_list = t == "missing" and loc and isinstance(loc[-1], int)  # a short list for a fixed-length tuple
+        path = _fmt_path(loc[:-1] if short_list else loc)
         if path in seen:
             continue
         seen.add(path)
-        t = e.get("type", "")
         msg = e.get("msg", "invalid")
         if msg.startswith("Value error, "):
             msg = msg[len("Value error, "):]
@@ -552,7 +643,9 @@ def format_validation_error(exc: ValidationError, source: str, lines: dict, over
         if first_line is None:
             first_line = line
         if t == "extra_forbidden":
-            text = f"{path}: unknown key {str(loc[-1])!r}"
+            text = f"{path}: unknown key {_short(str(loc[-1]) if loc else '?')}"
+        elif short_list:
+            text = f"{path}: too few items, item {loc[-1]} is missing"
         elif t == "missing":
             text = f"{path}: required key missing"
         else:
@@ -560,7 +653,7 @@ def format_validation_error(exc: ValidationError, source: str, lines: dict, over
         allowed = _allowed(loc, e)
         if allowed and t != "missing":
             text += f"; {allowed}"
-        if _fmt_path(loc) in overridden:
+        if any(path == o or path.startswith((o + ".", o + "[")) for o in overridden):
             text += " [from --set]"
         msgs.append((line, text))
     line, text = msgs[0]
@@ -577,15 +670,22 @@ def parse_override(text: str) -> tuple[list, Any]:
     """``"simulation.dt=1e-4"`` -> (["simulation", "dt"], 0.0001). The value is a YAML scalar
     (or flow list/mapping: ``output.resolution=[640, 360]``); list items by index: ``scene.columns.0.count=5``."""
     if not isinstance(text, str) or "=" not in text:
-        raise ConfigError(f"--set {text!r}: expected key.path=value")
+        raise ConfigError(f"--set {_short(text)}: expected key.path=value")
     key, _, raw = text.partition("=")
     key = key.strip()
-    if not key or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(\.([A-Za-z_][A-Za-z0-9_]*|[0-9]+))*", key):
-        raise ConfigError(f"--set {text!r}: bad key path {key!r} (expected e.g. simulation.duration)")
-    try:
-        value = yaml.load(raw, Loader=_Loader) if raw.strip() else None
-    except yaml.YAMLError as e:
-        raise ConfigError(f"--set {key}: cannot parse value {raw!r}: {_yaml_problem(e)[0]}") from None
+    if not key or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(\.([A-Za-z_][A-Za-z0-9_]*|[0-9]{1,9}))*", key):
+        raise ConfigError(f"--set {_short(text)}: bad key path {_short(key)} (expected names and list indices "
+                          "joined by dots, e.g. simulation.duration or scene.columns.0.count)")
+    value = None
+    if raw.strip():
+        try:
+            value = _load_checked(raw)
+        except ConfigError as e:
+            raise ConfigError(f"--set {key}: the value {_short(raw)}: {e}") from None
+        except yaml.YAMLError as e:
+            raise ConfigError(f"--set {key}: cannot parse value {_short(raw)}: {_yaml_problem(e)[0]}") from None
+        except RecursionError:
+            raise ConfigError(f"--set {key}: the value {_short(raw)} is nested too deeply") from None
     parts: list = [int(p) if p.isdigit() else p for p in key.split(".")]
     return parts, value
 
@@ -600,25 +700,108 @@ def apply_overrides(data: dict, overrides) -> tuple[dict, set]:
             nxt = parts[i + 1]
             if isinstance(p, int):
                 if not isinstance(node, list) or p >= len(node):
-                    raise ConfigError(f"--set {text}: {_fmt_path(parts[:i + 1])} does not exist")
+                    raise ConfigError(f"--set {_short(text)}: {_fmt_path(parts[:i + 1])} does not exist")
                 node = node[p]
             else:
                 if not isinstance(node, dict):
-                    raise ConfigError(f"--set {text}: {_fmt_path(parts[:i])} is not a mapping")
+                    raise ConfigError(f"--set {_short(text)}: {_fmt_path(parts[:i])} is not a mapping")
                 if node.get(p) is None:
                     node[p] = [] if isinstance(nxt, int) else {}
                 node = node[p]
         last = parts[-1]
         if isinstance(last, int):
             if not isinstance(node, list) or last >= len(node):
-                raise ConfigError(f"--set {text}: {_fmt_path(parts)} does not exist")
+                raise ConfigError(f"--set {_short(text)}: {_fmt_path(parts)} does not exist")
             node[last] = value
         else:
             if not isinstance(node, dict):
-                raise ConfigError(f"--set {text}: {_fmt_path(parts[:-1])} is not a mapping")
+                raise ConfigError(f"--set {_short(text)}: {_fmt_path(parts[:-1])} is not a mapping")
             node[last] = value
         paths.add(_fmt_path(parts))
     return data, paths
+
+
+# --------------------------------------------------------------------------- size limits
+_CATALOG_MASSES: dict = {}
+
+
+def atom_mass_count(spec: AtomSpec) -> int:
+    """Masses of one atom of ``spec`` (from the catalog's default atoms; a helix has ``n_masses``)."""
+    if not _CATALOG_MASSES:
+        from .atoms import catalog
+
+        _CATALOG_MASSES.update({name: make().n_masses for name, make in catalog().items()})
+    if spec.type == "helix" and spec.n_masses is not None:
+        return int(spec.n_masses)
+    return int(_CATALOG_MASSES[spec.type])
+
+
+def run_length(cfg: Config) -> tuple[float, float, float]:
+    """(settle steps, steps per frame, frames) of a run of ``cfg``, counted as ``tcement.run`` does
+    (floats: a silly config gives huge numbers or inf, never an exception)."""
+    s, o = cfg.simulation, cfg.output
+    settle = s.settle_time / s.dt
+    per_frame = 1.0 / (o.fps * s.dt) if o.fps * s.dt > 0 else math.inf
+    spf = max(1.0, float(round(per_frame))) if per_frame < 1e300 else math.inf
+    if s.duration <= 0:
+        frames = 0.0
+    elif math.isinf(spf):
+        frames = 1.0
+    else:
+        frames = float(max(1, math.ceil(s.duration / (spf * s.dt) - 1e-9)))
+    return settle, spf, frames
+
+
+def check_limits(cfg: Config) -> None:
+    """Refuse, before anything is built, a scene or a run too big to be meant: more than
+    MAX_MASSES masses, MAX_ATOMS atoms, MAX_FRAMES frames or MAX_STEPS time steps (ConfigError naming the key)."""
+    total = total_atoms = 0
+    for section in ("blocks", "columns", "walls", "piles"):
+        for k, spec in enumerate(getattr(cfg.scene, section)):
+            if section == "blocks":
+                atoms, how = 1, "1 atom"
+            elif section == "columns":
+                atoms = spec.count + (1 if spec.ceiling else 0)
+                how = f"count {spec.count}" + (" + the ceiling" if spec.ceiling else "") + f" = {atoms} atoms"
+            elif section == "walls":
+                atoms = spec.rows * spec.per_row
+                how = f"rows x per_row = {spec.rows} x {spec.per_row} = {atoms} atoms"
+            else:
+                atoms, how = spec.count, f"count {spec.count}"
+            per = atom_mass_count(spec.atom)
+            n = atoms * per
+            if n > MAX_MASSES:
+                raise config_error(cfg, f"scene.{section}[{k}]",
+                                   f"{how} of {per} masses ({spec.atom.type}) make {n} masses, more than the "
+                                   f"{MAX_MASSES} a scene may have")
+            if atoms > MAX_ATOMS:
+                raise config_error(cfg, f"scene.{section}[{k}]",
+                                   f"{how}, more than the {MAX_ATOMS} atoms a scene may have")
+            total += n
+            total_atoms += atoms
+    if total > MAX_MASSES:
+        raise config_error(cfg, "scene", f"the scene has {total} masses in all, more than the {MAX_MASSES} "
+                                         "a scene may have")
+    if total_atoms > MAX_ATOMS:
+        raise config_error(cfg, "scene", f"the scene has {total_atoms} atoms in all, more than the {MAX_ATOMS} "
+                                         "a scene may have")
+    s, o = cfg.simulation, cfg.output
+    settle, spf, frames = run_length(cfg)
+    if spf > MAX_STEPS:  # even a run of no frame (duration 0) computes its steps per frame
+        raise config_error(cfg, "simulation.dt", f"{s.dt:g} s at output.fps {o.fps:g} makes {spf:.4g} time steps per "
+                                                 f"frame, more than the {MAX_STEPS} a run may have; use a larger dt "
+                                                 "or a higher output.fps")
+    if frames > MAX_FRAMES:
+        raise config_error(cfg, "simulation.duration",
+                           f"{s.duration:g} s at output.fps {o.fps:g} (dt {s.dt:g} s) makes {frames:.4g} frames, "
+                           f"more than the {MAX_FRAMES} a run may have; shorten the run or lower output.fps")
+    steps = settle + spf * frames
+    if not steps <= MAX_STEPS:
+        raise config_error(cfg, "simulation.dt",
+                           f"{s.dt:g} s makes {steps:.4g} time steps ({settle:.4g} for simulation.settle_time "
+                           f"{s.settle_time:g} s, {spf * frames:.4g} for simulation.duration {s.duration:g} s in "
+                           f"whole frames of 1 / output.fps = 1 / {o.fps:g} s), more than the {MAX_STEPS} "
+                           "a run may have; use a larger dt, a shorter run or a higher fps")
 
 
 # --------------------------------------------------------------------------- loading
@@ -632,10 +815,11 @@ def parse_config(data, source: str = "<config>", lines: dict | None = None, over
     try:
         cfg = Config.model_validate(data)
     except ValidationError as e:
-        raise ConfigError(format_validation_error(e, source, lines or {}, opaths), path=source) from None
+        raise ConfigError(format_validation_error(e, source, lines or {}, opaths, data), path=source) from None
     cfg._source = source
     cfg._lines = lines or {}
     cfg._overrides = set(opaths)
+    check_limits(cfg)
     if cfg.name is None:
         stem = Path(source).stem if source and not source.startswith("<") else "scene"
         cfg.name = re.sub(r"[^A-Za-z0-9_.-]", "_", stem) or "scene"
@@ -674,7 +858,9 @@ def config_error(cfg: Config | None, key: str, message: str) -> ConfigError:
         loc.append(int(part[1:-1]) if part.startswith("[") else part)
     line = _line_for(lines, tuple(loc), False)
     where = f"{src}:{line}" if line else src
-    tag = " [from --set]" if key in (getattr(cfg, "_overrides", None) or set()) else ""
+    over = getattr(cfg, "_overrides", None) or set()
+    tag = " [from --set]" if any(o == key or o.startswith((key + ".", key + "[")) or key.startswith((o + ".", o + "["))
+                                 for o in over) else ""
     return ConfigError(f"{where}: {key}: {message}{tag}", path=src, key=key, line=line)
 
 

@@ -56,6 +56,8 @@ class SceneInfo:
     mesh: float = 0.01
     cement_links: int = 0
     stability_dt: float = float("inf")
+    atom_keys: dict = field(default_factory=dict)  # atom id -> the config key that made it (scene.walls[0])
+    atom_kinds: dict = field(default_factory=dict)  # atom id -> its tcement.atoms.Atom (local frame)
 
     def group(self, name: str) -> list:
         if name not in self.groups:
@@ -115,11 +117,46 @@ def default_contact_radius(cfg) -> float:
     return 0.5 * min(meshes)
 
 
-def _add(b, info, atom, position, rotation=None, velocity=(0.0, 0.0, 0.0), fixed=False, groups=()):
+def _add(b, info, atom, position, rotation=None, velocity=(0.0, 0.0, 0.0), fixed=False, groups=(), key=None):
     aid = b.add_atom(atom, position=position, rotation=rotation, velocity=velocity, fixed=fixed)
     for g in ("all",) + tuple(groups):
         info.groups.setdefault(g, []).append(aid)
+    info.atom_keys[aid] = key
+    info.atom_kinds[aid] = atom
     return aid
+
+
+def _make(cfg, item, key):
+    """make_atom(item.atom), the catalog's own checks reported as a ConfigError on ``key``.atom."""
+    try:
+        return make_atom(item.atom)
+    except ValueError as e:
+        raise config_error(cfg, f"{key}.atom", f"cannot make a {item.atom.type} atom: {e}") from None
+
+
+def _check_coincident(cfg, b, info):
+    """Refuse two masses at the same place: two atoms placed on top of each other (a duplicated
+    block or column), or an atom whose mesh is lost in the rounding of its position. Either
+    would give links and cement of zero rest length."""
+    from scipy.spatial import cKDTree
+
+    x = b.positions()
+    if len(x) < 2:
+        return
+    pairs = cKDTree(x).query_pairs(1e-6 * info.mesh, output_type="ndarray")
+    if not len(pairs):
+        return
+    ids = b.atom_ids()
+    i, j = (int(v) for v in pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))][0])
+    a, c = sorted((int(ids[i]), int(ids[j])))
+    where = [round(float(v), 6) for v in x[i]]
+    ka, kc = info.atom_keys.get(a) or "scene", info.atom_keys.get(c) or "scene"
+    if a == c:
+        raise config_error(cfg, f"{ka}.atom.mesh", f"masses {i} and {j} of atom {a} coincide at {where} m: its mesh "
+                           f"{info.atom_kinds[a].mesh:g} m is lost in the rounding of its position")
+    what = f"its atom {c} sits on atom {a} of {ka}" if kc != ka else f"its atoms {a} and {c} sit on each other"
+    raise config_error(cfg, kc, f"{what} (masses {i} and {j} coincide at {where} m); atoms may touch but not "
+                                "overlap: move or remove one")
 
 
 def populate(cfg):
@@ -134,18 +171,18 @@ def populate(cfg):
     meshes = []
     # ---------------------------------------------------------------- blocks
     for k, s in enumerate(cfg.scene.blocks):
-        atom = make_atom(s.atom)
+        atom = _make(cfg, s, f"scene.blocks[{k}]")
         meshes.append(atom.mesh)
         groups = [f"block{k}"] + ([s.group] if s.group else [])
         aid = _add(b, info, atom, np.asarray(s.position), rotation=_rotvec_matrix(s.rotation),
-                   velocity=s.velocity, fixed=s.fixed, groups=groups)
+                   velocity=s.velocity, fixed=s.fixed, groups=groups, key=f"scene.blocks[{k}]")
         if s.fixed and s.group == "ceiling":  # a hand-placed ceiling block: a hidden support
             info.ceiling_atoms.append(aid)
             info.groups["all"].remove(aid)
             b.hidden_masses.append(b.atom_masses(aid))
     # ---------------------------------------------------------------- columns
     for k, s in enumerate(cfg.scene.columns):
-        atom = make_atom(s.atom)
+        atom = _make(cfg, s, f"scene.columns[{k}]")
         meshes.append(atom.mesh)
         R = _yaw(s.yaw)
         try:
@@ -159,16 +196,16 @@ def populate(cfg):
                 g.append(f"column{k}.top")
             if i == 0:
                 g.append(f"column{k}.bottom")
-            _add(b, info, atom, base + R @ offs[i], rotation=R, groups=g)
+            _add(b, info, atom, base + R @ offs[i], rotation=R, groups=g, key=f"scene.columns[{k}]")
         if s.ceiling:
             cid = _add(b, info, atom, base + R @ offs[s.count], rotation=R, fixed=True,
-                       groups=["ceiling", f"column{k}.ceiling"])
+                       groups=["ceiling", f"column{k}.ceiling"], key=f"scene.columns[{k}].ceiling")
             info.groups["all"].remove(cid)
             info.ceiling_atoms.append(cid)
             b.hidden_masses.append(b.atom_masses(cid))
     # ---------------------------------------------------------------- walls
     for k, s in enumerate(cfg.scene.walls):
-        atom = make_atom(s.atom)
+        atom = _make(cfg, s, f"scene.walls[{k}]")
         meshes.append(atom.mesh)
         R = _yaw(s.yaw)
         if atom.name == "lego":
@@ -182,13 +219,13 @@ def populate(cfg):
         for idx, off in enumerate(offs):
             r, c = divmod(idx, s.per_row)
             _add(b, info, atom, base + R @ off, rotation=R,
-                 groups=[f"wall{k}", f"wall{k}.row{r}", f"wall{k}.row{r}.atom{c}"])
+                 groups=[f"wall{k}", f"wall{k}.row{r}", f"wall{k}.row{r}.atom{c}"], key=f"scene.walls[{k}]")
     # ---------------------------------------------------------------- piles
     from .builder import rotation_matrix
 
     rng = np.random.default_rng(cfg.simulation.seed)
     for k, s in enumerate(cfg.scene.piles):
-        atom = make_atom(s.atom)
+        atom = _make(cfg, s, f"scene.piles[{k}]")
         meshes.append(atom.mesh)
         c = np.asarray(s.center, dtype=np.float64)
         h = float(np.ptp(atom.positions[:, 2]))
@@ -199,8 +236,9 @@ def populate(cfg):
             R = rotation_matrix(ang)
             centre = atom.positions.mean(axis=0)
             pos = np.array([c[0] + xy[0], c[1] + xy[1], c[2] + i * (s.spacing + h)]) - R @ centre
-            _add(b, info, atom, pos, rotation=R, groups=[f"pile{k}", f"pile{k}.atom{i}"])
+            _add(b, info, atom, pos, rotation=R, groups=[f"pile{k}", f"pile{k}.atom{i}"], key=f"scene.piles[{k}]")
     info.mesh = min(meshes)
+    _check_coincident(cfg, b, info)
 
     # ---------------------------------------------------------------- environment
     col = env.collisions
@@ -228,9 +266,7 @@ def populate(cfg):
             for aid in info.groups[gname]:
                 m = b.atom_masses(aid)
                 if fnd.anchor != "all":
-                    pos = b.positions()[m]
-                    local = _anchor_masses(cfg, b, aid, fnd.anchor, pos)
-                    m = m[local]
+                    m = m[_anchor_masses(cfg, info, aid, fnd.anchor)]
                 ids.append(m)
                 info.foundation_atoms.append(aid)
         ids = np.unique(np.concatenate(ids)) if ids else np.zeros(0, np.int64)
@@ -252,15 +288,11 @@ def populate(cfg):
     return b, info
 
 
-def _anchor_masses(cfg, b, aid, anchor, pos):
-    """Indices (within the atom) of the masses of anchor group ``anchor`` of atom ``aid``."""
-    name = b.atom_names.get(int(aid), "")
-    spec = None
-    for s in list(cfg.scene.walls) + list(cfg.scene.columns) + list(cfg.scene.blocks) + list(cfg.scene.piles):
-        if s.atom.type == name:
-            spec = s.atom
-            break
-    atom = make_atom(spec)
+def _anchor_masses(cfg, info, aid, anchor):
+    """Indices (within the atom) of the masses of anchor group ``anchor`` of atom ``aid`` (from the
+    atom it was made of: two helices of the same group may have different lengths)."""
+    atom = info.atom_kinds[int(aid)]
+    name = atom.name
     if anchor not in atom.anchors:
         raise config_error(cfg, "environment.foundations.anchor", f"atom {name!r} has no anchor group {anchor!r}; "
                            f"it has {', '.join(sorted(atom.anchors))} (or use 'all')")
