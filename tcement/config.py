@@ -431,7 +431,7 @@ class PendulumSpec(_Spec):
 
     enabled: Bool = _f(True, "false: no pendulum")
     pivot: Pos3 = _f((0.0, 0.0, 0.5), "pivot position, m (each within +-1e4)")
-    length: Num = _f(0.3, "rod length, m", gt=0, le=1e3)
+    length: Num = _f(0.3, "rod length, m (1e-4 to 1e3)", ge=1e-4, le=1e3)
     bob_mass: Num = _f(1.0, "bob mass, kg", gt=0, le=1e6)
     bob_radius: Optional[Num] = _f(None, "contact radius of the bob, m (default: the collision radius)",
                                    gt=0, le=10.0)
@@ -448,9 +448,10 @@ class CollisionSpec(_Spec):
     enabled: Bool = _f(True, "false: atoms pass through each other (no contacts)")
     stiffness: Num = _f(5000.0, "contact buffer stiffness, N/m", gt=0, le=1e9)
     damping: Num = _f(0.2, "contact viscosity, N*s/m", ge=0, le=1e6)
-    radius: Optional[Num] = _f(None, "contact radius of every mass, m (default: half the smallest mesh)",
-                               gt=0, le=10.0)
-    skin: Optional[Num] = _f(None, "grid rebuild margin, m (default: half the radius)", gt=0, le=10.0)
+    radius: Optional[Num] = _f(None, "contact radius of every mass, m (default: half the smallest mesh; 1e-7 "
+                                     "to 10: the collision grid's cells are sized by it)", ge=1e-7, le=10.0)
+    skin: Optional[Num] = _f(None, "grid rebuild margin, m (default: half the radius; 1e-7 to 10)", ge=1e-7,
+                             le=10.0)
 
 
 class EnvironmentSpec(_Spec):

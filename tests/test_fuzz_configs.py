@@ -2,10 +2,12 @@
 
 Hundreds of random and mutated configs go through ``tcement validate`` and a few dozen small ones
 through ``tcement run ... --no-video --quiet``, called in-process (``tcement.cli.main``). Each one
-must either succeed (exit 0) or exit non-zero with exactly one line on stderr, starting with
-``tcement: error:`` and naming the config file or the ``--set`` option at fault: never a traceback,
-never an ``internal error`` (that is a bug), never a hang (a watchdog interrupts a call that takes
-too long). Strategies: (a) mutations of the five shipped configs (keys dropped, values replaced by
+must either succeed (exit 0) or exit non-zero with one error line on stderr, starting with
+``tcement: error:``: for bad input (exit 2) that line is all of stderr and names the config file
+or the ``--set`` option at fault. Never a traceback, never an ``internal error`` (that is a bug),
+never a Python warning on the way to an error, never a hang (a watchdog interrupts a call that
+takes too long). Configs asking for a huge scene or run are refused at once, naming the key and
+the limit. Strategies: (a) mutations of the five shipped configs (keys dropped, values replaced by
 scalars of other types, unknown keys, lists made longer or shorter, subtrees moved); (b) random
 YAML text (random bytes, truncated and corrupted files, wrong top-level types, deep nesting,
 anchors and aliases, tags, huge numbers); (c) random ``--set key.path=value`` options.
@@ -100,6 +102,7 @@ def check_outcome(argv, config_path, rc, out, err, ok_codes=(0,), error_codes=(2
         return None
     assert rc in error_codes, (what, rc, err[-2000:])
     lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert not [ln for ln in lines if "Warning: " in ln], (what, "a warning on the way to the error", err[-3000:])
     errors = [ln for ln in lines if "error:" in ln]
     assert len(errors) == 1 and lines and lines[-1] == errors[0], (what, "not one error line, last", err[-3000:])
     line = errors[0]
@@ -258,7 +261,7 @@ def value_for_validate(old):
 
 
 # --------------------------------------------------------------------------- (a) mutated shipped configs
-@settings(max_examples=150, **FUZZ)
+@settings(max_examples=300, **FUZZ)
 @given(data=st.data())
 def test_validate_survives_mutated_shipped_configs(files, data):
     i = data.draw(st.integers(0, len(SHIPPED_DATA) - 1), label="config")
@@ -361,7 +364,7 @@ def yaml_texts(draw):
     return "x: &x [" + ", ".join(["*x"] * n) + "]\nscene: {blocks: *x}\n"
 
 
-@settings(max_examples=200, **FUZZ)
+@settings(max_examples=300, **FUZZ)
 @given(text=yaml_texts())
 def test_validate_survives_random_yaml_text(files, text):
     p = files.write(text)
@@ -432,7 +435,9 @@ ODD_SETS = ["scene.blocks.0.atom.mass=" + "9" * 5000, "scene.blocks.0.atom.mass=
             "scene.blocks.1=null", "scene.blocks.1.position=[0, 0, 0.05]", "scene.blocks.1.atom.mesh=1e-300",
             "scene.blocks.0.atom={type: helix, n_masses: 4}", "environment.foundations={groups: [top], anchor: end}",
             "scene.piles=[{atom: {type: helix, n_masses: 20}}, {atom: {type: helix, n_masses: 30}}]",
-            "simulation.duration=1e5", "output.fps=1e-300", "simulation.dt=1e-300"]
+            "simulation.duration=1e5", "output.fps=1e-300", "simulation.dt=1e-300",
+            "environment.pendulum.length=6.097406610342666e-51", "environment.collisions.radius=1e-300",
+            "environment.collisions.skin=1e-300", "cement.contact_distance=1e-300"]
 
 
 @pytest.mark.parametrize("option", ODD_SETS)
@@ -442,9 +447,7 @@ def test_validate_survives_odd_set_options(files, option):
     check_outcome(argv, p, *call(argv, VALIDATE_LIMIT))
 
 
-
-
-@settings(max_examples=150, **FUZZ)
+@settings(max_examples=250, **FUZZ)
 @given(base=st.sampled_from([SMALL] + SHIPPED_TEXT[:1] + SHIPPED_TEXT[-1:]),
        sets=st.lists(set_option, min_size=1, max_size=4))
 def test_validate_survives_random_set_options(files, base, sets):
@@ -525,13 +528,13 @@ def _small_scene(data):
     return data
 
 
-@settings(max_examples=18, **FUZZ)
+@settings(max_examples=24, **FUZZ)
 @given(data=st.data())
 def test_run_survives_mutated_small_configs(files, data):
     i = data.draw(st.integers(0, len(RUN_BASES) - 1), label="base")
     n_ops = data.draw(st.integers(0, 2), label="edits")
     mutated = _small_scene(mutate(RUN_BASES[i], data.draw, n_ops, value_for_run, protected=RUN_TIMING,
-                                  edits=("replace", "replace", "replace", "drop", "list", "unknown")))
+                                  edits=("replace", "replace", "replace", "drop", "list")))
     p = files.write(dump(mutated))
     timing = [f"simulation.duration={data.draw(st.sampled_from(['0.002', '0.001', '0']), label='duration')}",
               f"simulation.settle_time={data.draw(st.sampled_from(['0', '0.0005']), label='settle')}",
@@ -546,10 +549,10 @@ def test_run_survives_mutated_small_configs(files, data):
 
 def test_run_fuzz_bases_run():
     """The run fuzz starts from scenes that run (so its examples are not all refused up front)."""
+    from tcement.scenes import stability_bound
+
     for base in RUN_BASES:
         cfg = C.parse_config(copy.deepcopy(base), "<base>")
-        from tcement.scenes import stability_bound
-
         assert cfg.simulation.dt <= stability_bound(cfg), base["name"]
 
 
