@@ -124,6 +124,18 @@ def run_subprocess(spec: dict, timeout: float = 900.0):
     return res
 
 
+def _case(section: str, spec: dict, rows: list, res: dict | None = None) -> dict | None:
+    """Run ``spec`` in a subprocess (or take its result ``res``) and append its row to ``rows``
+    tagged with ``section``; a failure becomes a failed row. Returns the row, or None on failure."""
+    res = run_subprocess(spec) if res is None else res
+    if "failed" in res:
+        rows.append(_failed_row(section, spec, res))
+        return None
+    res["section"] = section
+    rows.append(res)
+    return res
+
+
 def _failed_row(section: str, spec: dict, res: dict) -> dict:
     case = spec.get("case") or spec.get("source") or spec.get("scene") or spec.get("kind")
     print(f"  FAILED {case}: {res['failed']}", flush=True)
@@ -145,12 +157,9 @@ def core(seconds: float = 2.0, sizes=("small", "large"), precisions=("f32", "f64
             for th in threads:
                 spec = {"kind": "lattice", "shape": list(LATTICES[size]), "precision": prec, "threads": int(th),
                         "collisions": False, "seconds": float(seconds), "case": f"core_{size}"}
-                res = run_subprocess(spec)
-                if "failed" in res:
-                    rows.append(_failed_row("core", spec, res))
+                res = _case("core", spec, rows)
+                if res is None:
                     continue
-                res["section"] = "core"
-                rows.append(res)
                 print(f"{res['case']:11s} {res['masses']:7d} masses {res['links']:7d} links {prec} "
                       f"{th} thr: {res['steps_per_s']:10.0f} steps/s {_m(res['link_steps_per_s'])} link-steps/s "
                       f"{_m(res['mass_steps_per_s'])} mass-steps/s", flush=True)
@@ -168,12 +177,9 @@ def scaling(seconds: float = 1.5, sizes=tuple(SCALING), precisions=("f32", "f64"
                     spec = {"kind": "lattice", "shape": list(shape), "precision": prec, "threads": int(th),
                             "collisions": bool(coll), "seconds": float(seconds),
                             "case": f"scaling_{size}_{'contacts' if coll else 'nocontacts'}"}
-                    res = run_subprocess(spec)
-                    if "failed" in res:
-                        rows.append(_failed_row("scaling", spec, res))
+                    res = _case("scaling", spec, rows)
+                    if res is None:
                         continue
-                    res["section"] = "scaling"
-                    rows.append(res)
                     print(f"{res['case']:24s} {res['masses']:8d} masses {prec} {th} thr: "
                           f"{res['steps_per_s']:9.1f} steps/s {_m(res['link_steps_per_s'])} link-steps/s "
                           f"{res['ns_per_mass_step']:6.2f} ns/mass-step {res['bytes_per_mass']:7.0f} B/mass "
@@ -255,11 +261,9 @@ def scenes(seconds: float = 3.0, configs=None, standins=("hexwall_standin_1563",
         if "failed" in res and spec["overrides"]:
             spec["overrides"] = []
             res = run_subprocess(spec)
-        if "failed" in res:
-            rows.append(_failed_row("scenes", spec, res))
+        res = _case("scenes", spec, rows, res)
+        if res is None:
             continue
-        res["section"] = "scenes"
-        rows.append(res)
         print(f"{res['case']:32s} {res['masses']:6d} masses {res['links']:6d} links {res['precision']} "
               f"{res['threads']} thr dt={res['dt']:.3g} s: {res['steps_per_s']:8.0f} steps/s "
               f"real-time x{res['realtime_factor']:.2f} rebuilds {res['grid_rebuilds']}", flush=True)

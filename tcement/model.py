@@ -40,17 +40,23 @@ def build_csr(n: int, pairs: np.ndarray):
     return (start.astype(np.int32), other[order].astype(np.int32), lid[order].astype(np.int32))
 
 
-def fill_field(f, arr, n: int) -> None:
-    """Write ``arr`` into the first ``n`` rows of field ``f`` (the rest zero) with one
-    ``from_numpy``: no read back first (each Taichi copy kernel compiles once per field)."""
-    if not n:
-        return
+def field_layout(f) -> tuple[tuple, np.dtype]:
+    """(shape, numpy dtype) of ``f.to_numpy()``, without copying the field."""
     from taichi.lang.util import to_numpy_type
 
     shape = tuple(f.shape)
     if isinstance(f, ti.lang.matrix.MatrixField):
         shape += (f.n,) if f.ndim == 1 else (f.n, f.m)
-    buf = np.zeros(shape, dtype=to_numpy_type(f.dtype))
+    return shape, np.dtype(to_numpy_type(f.dtype))
+
+
+def fill_field(f, arr, n: int) -> None:
+    """Write ``arr`` into the first ``n`` rows of field ``f`` (the rest zero) with one
+    ``from_numpy``: no read back first (each Taichi copy kernel compiles once per field)."""
+    if not n:
+        return
+    shape, dtype = field_layout(f)
+    buf = np.zeros(shape, dtype=dtype)
     buf[:n] = arr
     f.from_numpy(buf)
 

@@ -623,7 +623,7 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
         log("rendering off (output.frames and output.video are false)")
     if checkpoint is not None:
         sim.set_state(snap)
-        tracker.set_state({k: v for k, v in trk.items()}, meta["tracker"])
+        tracker.set_state(trk, meta["tracker"])
         rows = meta["rows"]
         log(f"resuming {cfg.name} at frame {first} of {nframes} (t = {rows[-1]['t']:.4g} s)")
     else:

@@ -9,7 +9,7 @@ import numpy as np
 
 from . import links as L
 from . import runtime, stability
-from .model import Model, State
+from .model import Model, State, field_layout
 from .solver import Solver
 
 
@@ -214,10 +214,10 @@ class Simulation:
 
         def load(field, arr, name):
             arr = np.asarray(arr)
-            ref = field.to_numpy()
-            if arr.shape != ref.shape or arr.dtype != ref.dtype:
+            shape, dtype = field_layout(field)
+            if arr.shape != shape or arr.dtype != dtype:
                 raise ValueError(f"snapshot field {name}: {arr.dtype}{list(arr.shape)} does not match "
-                                 f"{ref.dtype}{list(ref.shape)}")
+                                 f"{dtype}{list(shape)}")
             field.from_numpy(arr)
 
         for name in ("X", "link_state", "link_break_step", "link_break_pos"):

@@ -205,6 +205,8 @@ class Solver:
         # compiled on first use only (Taichi compiles at the first call): scenes whose masses
         # move fast for a while (impacts) run MID_FUSED steps per launch instead of single ones
         self._advance_mid = advance_mid if self.fused > MID_FUSED else None
+        self._kernels = {"fused": (advance_fused, fused), "mid": (self._advance_mid, MID_FUSED),
+                         "one": (advance_one, 1)}
 
     # ------------------------------------------------------------------ stepping
     def _plan(self, want: int) -> int:
@@ -220,8 +222,7 @@ class Solver:
     def _launch(self, kind: str) -> None:
         """One launch of the fused, middle or single-step kernel, and its bookkeeping."""
         S = self.state
-        kernel, k = {"fused": (self._advance_fused, self.fused), "mid": (self._advance_mid, MID_FUSED),
-                     "one": (self._advance_one, 1)}[kind]
+        kernel, k = self._kernels[kind]
         self.launches[kind] += 1
         kernel(S.b_prev, S.step)
         S.cur = (S.cur + k) % 3

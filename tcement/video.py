@@ -136,16 +136,20 @@ class FrameWriter:
                 raise FileNotFoundError(f"{path}: frame {idx} is missing, so the run cannot be resumed at frame "
                                         f"{start} (its frames were removed)")
             f = _as_frame(iio.imread(path))
-            h, w = f.shape[:2]
-            if self.size is None:
-                self.size = (w, h)
-                if self.video:
-                    self._open_video(w, h)
-            elif self.size != (w, h):
-                raise ValueError(f"{path} is {w}x{h}, frame 0 is {self.size[0]}x{self.size[1]}")
+            self._check_size(f, str(path))
             if self.video:
                 self._writer.send(np.ascontiguousarray(pad_even(f)))
         self.count = start
+
+    def _check_size(self, f: np.ndarray, what: str) -> None:
+        """The first frame fixes the size (and starts the encoder); later ones must match it."""
+        h, w = f.shape[:2]
+        if self.size is None:
+            self.size = (w, h)
+            if self.video:
+                self._open_video(w, h)
+        elif self.size != (w, h):
+            raise ValueError(f"{what} is {w}x{h}, the first frame was {self.size[0]}x{self.size[1]}")
 
     def flush(self) -> None:
         """Wait until every PNG given so far is on disk (raises a pending write error)."""
@@ -197,13 +201,7 @@ class FrameWriter:
             raise RuntimeError("this FrameWriter is closed")
         self._raise_pending()
         f = _as_frame(frame)
-        h, w = f.shape[:2]
-        if self.size is None:
-            self.size = (w, h)
-            if self.video:
-                self._open_video(w, h)
-        elif self.size != (w, h):
-            raise ValueError(f"frame {self.count} is {w}x{h}, the first frame was {self.size[0]}x{self.size[1]}")
+        self._check_size(f, f"frame {self.count}")
         idx = self.count
         if self.frames:
             path = self.frame_dir / FRAME_PATTERN.format(idx)
