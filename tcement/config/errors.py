@@ -1,0 +1,172 @@
+"""Config errors: :class:`ConfigError` and the one-line messages made from pydantic's
+validation errors and from checks on a loaded config (``file:line: key.path: problem``)."""
+
+from __future__ import annotations
+
+import re
+
+from pydantic import BaseModel, ValidationError
+
+__all__ = ["ConfigError", "config_error", "format_validation_error"]
+
+
+class ConfigError(ValueError):
+    """A config problem; ``str(err)`` is one line: ``file:line: key.path: problem``."""
+
+    def __init__(self, message: str, path: str | None = None, key: str | None = None,
+                 line: int | None = None):
+        super().__init__(message)
+        self.path = path
+        self.key = key
+        self.line = line
+
+
+def _fmt_path(loc) -> str:
+    out = ""
+    for p in loc:
+        if isinstance(p, int):
+            out += f"[{p}]"
+        else:
+            out += ("." if out else "") + str(p)
+    return out or "<top level>"
+
+
+def _model_at(loc):
+    """The pydantic model class reached by following ``loc`` from Config (or None)."""
+    import typing
+
+    from .schema import Config
+
+    cls = Config
+    for p in loc:
+        if isinstance(p, int):
+            continue
+        if not (isinstance(cls, type) and issubclass(cls, BaseModel)) or p not in cls.model_fields:
+            return None
+        ann = cls.model_fields[p].annotation
+        nxt = None
+        stack = [ann]
+        while stack:
+            a = stack.pop()
+            if isinstance(a, type) and issubclass(a, BaseModel):
+                nxt = a
+                break
+            stack.extend(typing.get_args(a))
+        cls = nxt
+        if cls is None:
+            return None
+    return cls
+
+
+def _allowed(loc, err) -> str:
+    t = err.get("type", "")
+    ctx = err.get("ctx") or {}
+    if t == "extra_forbidden":
+        cls = _model_at(loc[:-1])
+        if cls is not None:
+            return "allowed keys: " + ", ".join(cls.model_fields)
+        return ""
+    if t == "literal_error" and "expected" in ctx:
+        return f"allowed: {ctx['expected']}"
+    key = tuple(loc)
+    while key and isinstance(key[-1], int):  # an item of a list or vector: the field's description
+        key = key[:-1]
+    cls = _model_at(key[:-1]) if key else None
+    field = key[-1] if key else None
+    if cls is not None and isinstance(field, str) and field in cls.model_fields:
+        d = cls.model_fields[field].description
+        if d:
+            return f"expected {d}"
+    return ""
+
+
+def _short(v) -> str:
+    s = repr(v)
+    return s if len(s) <= 60 else s[:57] + "..."
+
+
+def _line_for(lines: dict, loc, extra_key: bool) -> int | None:
+    key = tuple(loc)
+    if extra_key and key + ("<key>",) in lines:
+        return lines[key + ("<key>",)]
+    while key:
+        if key in lines:
+            return lines[key]
+        key = key[:-1]
+    return None
+
+
+def _key_loc(loc, data) -> tuple:
+    """``loc`` of a pydantic error without the union branch / function names pydantic puts in it
+    (``function-after[...]``, ``tuple[...]``, ``'x'``): an entry is kept when it is a key (or
+    index) of the data at that point, or looks like a key."""
+    out = []
+    node = data
+    for p in loc:
+        if isinstance(node, dict) and isinstance(p, (str, int)) and p in node:
+            out.append(p)
+            node = node[p]
+        elif isinstance(node, (list, tuple)) and isinstance(p, int) and 0 <= p < len(node):
+            out.append(p)
+            node = node[p]
+        elif isinstance(p, int) or not re.search(r"[\[\]()'-]", str(p)):
+            out.append(p)
+            node = None
+    return tuple(out)
+
+
+def format_validation_error(exc: ValidationError, source: str, lines: dict, overridden=(), data=None) -> str:
+    errs = exc.errors(include_url=False)
+    msgs = []
+    seen = set()
+    first_line = None
+    for e in errs:
+        loc = _key_loc(tuple(e.get("loc", ())), data)
+        t = e.get("type", "")
+        short_list = t == "missing" and loc and isinstance(loc[-1], int)  # a short list for a fixed-length tuple
+        path = _fmt_path(loc[:-1] if short_list else loc)
+        if path in seen:
+            continue
+        seen.add(path)
+        msg = e.get("msg", "invalid")
+        if msg.startswith("Value error, "):
+            msg = msg[len("Value error, "):]
+        line = _line_for(lines, loc, t == "extra_forbidden")
+        if first_line is None:
+            first_line = line
+        if t == "extra_forbidden":
+            text = f"{path}: unknown key {_short(str(loc[-1]) if loc else '?')}"
+        elif short_list:
+            text = f"{path}: too few items, item {loc[-1]} is missing"
+        elif t == "missing":
+            text = f"{path}: required key missing"
+        else:
+            text = f"{path}: {msg} (got {_short(e.get('input'))})"
+        allowed = _allowed(loc, e)
+        if allowed and t != "missing":
+            text += f"; {allowed}"
+        if any(path == o or path.startswith((o + ".", o + "[")) for o in overridden):
+            text += " [from --set]"
+        msgs.append((line, text))
+    line, text = msgs[0]
+    where = f"{source}:{line}" if line else source
+    more = ""
+    if len(msgs) > 1:
+        rest = ", ".join(t.split(":")[0] for _, t in msgs[1:4])
+        more = f" (and {len(msgs) - 1} more: {rest}{', ...' if len(msgs) > 4 else ''})"
+    return f"{where}: {text}{more}"
+
+
+def config_error(cfg, key: str, message: str) -> ConfigError:
+    """A ConfigError about ``key`` (dotted path, list items as [i]) of a loaded config, with its line."""
+    src = getattr(cfg, "_source", None) or "<config>"
+    lines = getattr(cfg, "_lines", None) or {}
+    loc = []
+    for part in re.findall(r"[^.\[\]]+|\[\d+\]", key):
+        loc.append(int(part[1:-1]) if part.startswith("[") else part)
+    line = _line_for(lines, tuple(loc), False)
+    where = f"{src}:{line}" if line else src
+    over = getattr(cfg, "_overrides", None) or set()
+    tag = " [from --set]" if any(o == key or o.startswith((key + ".", key + "[")) or key.startswith((o + ".", o + "["))
+                                 for o in over) else ""
+    return ConfigError(f"{where}: {key}: {message}{tag}", path=src, key=key, line=line)
