@@ -1,0 +1,271 @@
+"""The run loop: :func:`run`, :func:`resume` and the frame loop they share."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .outcome import METRIC_COLUMNS, Tracker
+from .outputs import (CHECKPOINT_DIR, CHECKPOINT_VERSION, NoCheckpoint, _atomic_write, _csv_text, _json_safe,
+                      _save_npz, load_checkpoint, prepare_output, save_checkpoint_files)
+from .rendering import _Render
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C or SIGTERM during a run; the message says where to resume from."""
+
+
+def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: bool | None = None,
+        video: bool | None = None, still_at: float | None = None, arch: str | None = None,
+        progress: bool | None = None, log=None, checkpoint_every: int | None = None) -> dict:
+    """Run ``cfg`` headless and write its outputs into ``out_dir`` (default ``renders/<name>/``).
+
+    render: False skips rendering altogether; frames / video default to the config's output
+    section. still_at (s since release): stop there and write ``still_<t>.png`` (no video, no
+    checkpoint). checkpoint_every (frames; default ``output.checkpoint_every``, 0 = off): save
+    the run's state to ``checkpoint/`` so :func:`resume` can continue it. progress: a tqdm bar
+    (default: only when stdout is a terminal). log: one-line messages (default: print to
+    stderr). Returns the summary dict (also written to summary.json). Raises OutputExists,
+    ConfigError, ValueError (engine), SimulationBlowUp (after writing what was measured),
+    RunInterrupted (Ctrl-C / SIGTERM; the checkpoint stays)."""
+    from .. import __version__
+    from ..config import dump_config
+
+    o = cfg.output
+    s = cfg.simulation
+    frames = o.frames if frames is None else bool(frames)
+    video = o.video if video is None else bool(video)
+    if still_at is not None:
+        if not math.isfinite(still_at) or still_at < 0:
+            raise ValueError(f"--frame must be a time >= 0 s, got {still_at!r}")
+        frames = video = False
+    every = o.checkpoint_every if checkpoint_every is None else int(checkpoint_every)
+    if every < 0:
+        raise ValueError(f"checkpoint_every must be a number of frames >= 0, got {every}")
+    if still_at is not None:
+        every = 0
+    out = prepare_output(Path(out_dir) if out_dir is not None else Path("renders") / cfg.name, force)
+    _atomic_write(out / "config.resolved.yaml",
+                  dump_config(cfg, {"tcement_version": __version__, "seed": s.seed, "source": cfg._source}))
+    plan = {"render": bool(render), "frames": frames, "video": video, "still_at": still_at,
+            "arch": arch or s.arch, "checkpoint_every": every}
+    return _execute(cfg, out, plan, progress, log)
+
+
+def resume(out_dir, progress: bool | None = None, log=None, cfg=None) -> dict:
+    """Continue the run whose outputs are in ``out_dir`` from its last checkpoint, with the
+    config, options and backend it was started with. The outputs are those an uninterrupted
+    run writes (summary.json differs only in ``RUN_DEPENDENT_KEYS``). ``cfg``: optionally the
+    config the caller expects; it must resolve to the checkpoint's. Raises NoCheckpoint."""
+    import yaml
+
+    from .. import __version__
+    from ..config import ConfigError, dump_config, parse_config
+
+    out = Path(out_dir)
+    meta, snap, trk = load_checkpoint(out)
+    if meta.get("tcement_version") != __version__:
+        raise NoCheckpoint(f"{out}: the checkpoint was written by tcement {meta.get('tcement_version')}, this is "
+                           f"{__version__}: resuming could not reproduce the run")
+    saved = parse_config(yaml.safe_load(meta["config"]), source=meta.get("source") or str(out))
+    if cfg is not None and dump_config(cfg) != meta["config"]:
+        raise ConfigError(f"{getattr(cfg, '_source', '<config>')}: differs from the config of the run in {out} "
+                          "(resume without CONFIG, or start a new run)")
+    return _execute(saved, out, meta["plan"], progress, log, checkpoint=(meta, snap, trk))
+
+
+def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict:
+    from .. import __version__
+    from ..config import dump_config
+    from ..scenes import build_scene
+
+    if log is None:
+        def log(msg):
+            print(msg, file=sys.stderr, flush=True)
+    o = cfg.output
+    s = cfg.simulation
+    render, frames, video = plan["render"], plan["frames"], plan["video"]
+    still_at, arch, every = plan["still_at"], plan["arch"], plan["checkpoint_every"]
+    t_start = time.perf_counter()
+    sim = build_scene(cfg, arch=arch)
+    build_s = time.perf_counter() - t_start
+    info = sim.scene
+    steps_per_frame = max(1, int(round(1.0 / (o.fps * s.dt))))
+    frame_dir = None
+    if every and video and not frames:  # the video is encoded again from these after a resume
+        frame_dir = out / CHECKPOINT_DIR / "frames"
+    first = 1
+    if checkpoint is not None:
+        meta, snap, trk = checkpoint
+        first = int(meta["frame"]) + 1
+        if int(meta["steps_per_frame"]) != steps_per_frame:
+            raise NoCheckpoint(f"{out}: the checkpoint has {meta['steps_per_frame']} steps per frame, the "
+                               f"config gives {steps_per_frame}")
+    frame_dt = steps_per_frame * s.dt
+    end_t = s.duration if still_at is None else min(s.duration, still_at)
+    nframes = int(math.ceil(end_t / frame_dt - 1e-9))
+    tracker = Tracker(sim)
+    want_images = render and (frames or video or still_at is not None)
+    renderer = None
+    if want_images:
+        renderer = _Render(sim, cfg, out, frames or frame_dir is not None, video, log, frame_dir=frame_dir,
+                           start=first if checkpoint is not None else 0)
+    if render and renderer is None and not (frames or video):
+        log("rendering off (output.frames and output.video are false)")
+    if checkpoint is not None:
+        sim.set_state(snap)
+        tracker.set_state(trk, meta["tracker"])
+        rows = meta["rows"]
+        log(f"resuming {cfg.name} at frame {first} of {nframes} (t = {rows[-1]['t']:.4g} s)")
+    else:
+        rows = [tracker.measure(0)]
+        if renderer is not None:
+            renderer.add(sim)
+    steps0 = int(meta["steps0"]) if checkpoint is not None else sim.steps
+
+    def save_checkpoint(frame: int) -> None:
+        if renderer is not None:
+            renderer.flush()
+        t_arrays, t_data = tracker.get_state()
+        meta_out = {"version": CHECKPOINT_VERSION, "tcement_version": __version__, "config": dump_config(cfg),
+                    "source": cfg._source, "plan": plan, "frame": frame, "nframes": nframes,
+                    "steps_per_frame": steps_per_frame, "steps0": steps0, "rows": rows, "tracker": t_data,
+                    "seed": s.seed}
+        save_checkpoint_files(out, meta_out, sim.get_state(), t_arrays)
+
+    use_bar = sys.stdout.isatty() if progress is None else progress
+    bar = None
+    if use_bar:
+        try:
+            from tqdm import tqdm
+
+            bar = tqdm(total=nframes, initial=first - 1, unit="frame", desc=cfg.name, dynamic_ncols=True,
+                       leave=True)
+        except ImportError:
+            bar = None
+    error = None
+    t_sim0 = time.perf_counter()
+    sess_steps0 = sim.steps
+    last_ck = int(meta["frame"]) if checkpoint is not None else None
+    f = first - 1
+    try:
+        for f in range(first, nframes + 1):
+            tracker.advance(steps_per_frame)
+            rows.append(tracker.measure(f))
+            if renderer is not None:
+                renderer.add(sim)
+            if every and f % every == 0 and f < nframes:
+                save_checkpoint(f)
+                last_ck = f
+            if bar is not None:
+                el = time.perf_counter() - t_sim0
+                bar.set_postfix_str(f"t={rows[-1]['t']:.3f}s {(sim.steps - sess_steps0) / max(el, 1e-9):.0f} "
+                                    f"steps/s frag={rows[-1]['fragments']}", refresh=False)
+                bar.update(1)
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        if renderer is not None:
+            renderer.close(discard=True)
+        sim.close()
+        where = (f"the last checkpoint is frame {last_ck}: continue with `tcement run --resume {out}`"
+                 if last_ck is not None else "no checkpoint was written yet")
+        raise RunInterrupted(f"run interrupted at frame {f} of {nframes}; {where}") from None
+    except Exception as e:  # SimulationBlowUp and friends: keep what was measured
+        error = e
+    finally:
+        if bar is not None:
+            bar.close()
+    sim_s = time.perf_counter() - t_sim0
+    still_path = None
+    if still_at is not None and renderer is not None and renderer.active and error is None:
+        img = renderer.image(sim)
+        if img is not None:
+            from ..video import write_png
+
+            still_path = out / f"still_{rows[-1]['t']:.3f}.png"
+            write_png(still_path, img)
+    if renderer is not None:
+        renderer.close(discard=error is not None)
+    wall = time.perf_counter() - t_start
+    steps = sim.steps - steps0
+    sess_steps = sim.steps - sess_steps0
+    stats = sim.stats()
+    breaks = sim.break_log()
+    atom = sim.model.np["atom"]
+    t_rel = info.release_time
+    for b in breaks:
+        b["t"] = b["t"] - t_rel
+        b["atom_i"] = int(atom[b["mass_i"]])
+        b["atom_j"] = int(atom[b["mass_j"]])
+    _atomic_write(out / "breaks.csv", _csv_text(breaks, ["step", "t", "link", "mass_i", "mass_j", "atom_i",
+                                                         "atom_j", "level", "x", "y", "z"]))
+    _atomic_write(out / "metrics.csv", _csv_text(rows, METRIC_COLUMNS))
+    final = sim.get_state()
+    final["positions"] = sim.positions()
+    final["previous_positions"] = sim.previous_positions()
+    final["time"] = np.array(sim.time)
+    _save_npz(out / "state_final.npz", final)
+    summary = {
+        "name": cfg.name,
+        "description": cfg.description,
+        "config": cfg._source,
+        "tcement_version": __version__,
+        "seed": s.seed,
+        "masses": int(sim.mass_count),
+        "links": int(sim.link_count),
+        "cement_links": int(np.count_nonzero(sim.cement_mask())),
+        "atoms": int(len(tracker.atoms)),
+        "dt": s.dt,
+        "stability_dt": info.stability_dt,
+        "precision": s.precision,
+        "arch": arch,
+        "fps": o.fps,
+        "frames": len(rows),
+        "steps_per_frame": steps_per_frame,
+        "t_release": t_rel,
+        "duration": rows[-1]["t"],
+        "steps": int(sim.steps),
+        "steps_after_release": int(steps),
+        "resumed_from_frame": first - 1 if checkpoint is not None else None,
+        "build_time_s": build_s,
+        "sim_wall_s": sim_s,
+        "wall_time_s": wall,
+        "steps_per_s": sess_steps / sim_s if sim_s > 0 and sess_steps else None,
+        "broken_links": int(sim.broken_links()),
+        "fragments_final": rows[-1]["fragments"],
+        "fragment_sizes_final": sorted((len(g) for g in tracker.last.get("frags", [])), reverse=True),
+        "attached_atoms_final": rows[-1]["attached_atoms"],
+        "t_first_break": (breaks[0]["t"] if breaks else None),
+        "energy_final": {k: float(v) for k, v in sim.energy().items()},
+        "grid": stats,
+        "rendered_frames": (renderer.count + renderer.replayed) if renderer is not None else 0,
+        "render_time_s": renderer.frame_s if renderer is not None else 0.0,
+        "still": str(still_path) if still_path else None,
+        "error": None if error is None else f"{type(error).__name__}: {error}",
+    }
+    summary.update(tracker.outcomes(rows))
+    _atomic_write(out / "summary.json", json.dumps(_json_safe(summary), indent=2) + "\n")
+    if o.plots and len(rows) > 1:
+        try:
+            from ..plots import plot_metrics
+
+            plot_metrics(rows, out, title=cfg.name)
+        except ImportError:
+            pass
+        except Exception as e:
+            log(f"plots skipped: {type(e).__name__}: {e}")
+    sim.close()
+    if error is not None:
+        log(f"the run stopped at frame {len(rows) - 1} of {nframes}; what was measured until then is in {out}")
+        raise error
+    if (out / CHECKPOINT_DIR).exists():
+        shutil.rmtree(out / CHECKPOINT_DIR)
+    summary["out_dir"] = str(out)
+    return summary
