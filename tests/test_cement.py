@@ -13,7 +13,7 @@ CEM = dict(stiffness=500.0, compression_stiffness=800.0, repulsion_stiffness=60.
            break_ratio=1.05, free_ratio=1.09)
 
 
-def sample_profile(d, d0=0.01, precision="f64"):
+def sample_profile(d, d0=0.01, precision="f64", params=None):
     """Measured scalar force of one cement link at each distance in ``d`` (one pair per sample,
     mass 2 fixed), from a single Verlet step at rest: F = m (X1 - 2 X0 + X-1) / T^2."""
     b = tc.SceneBuilder(gravity=G0)
@@ -23,7 +23,7 @@ def sample_profile(d, d0=0.01, precision="f64"):
         y = 0.1 * k
         i = b.add_mass((dk, y, 0.0), mass=m)
         j = b.add_mass((0.0, y, 0.0), mass=1.0, fixed=True)
-        b.add_link(i, j, tc.Cement(**CEM), rest_length=d0)
+        b.add_link(i, j, tc.Cement(**(CEM if params is None else params)), rest_length=d0)
     sim = b.finalize(dt=dt, precision=precision, check_stability=False)
     x0 = sim.positions()
     sim.step(1)
@@ -62,6 +62,19 @@ def test_force_profile_matches_zone_formulas():
     # the samples beyond d_free latched as broken, the others did not
     st = sim.link_states()
     assert np.array_equal(st.astype(bool), d >= df)
+
+
+def test_compression_and_repulsion_stiffness_defaults_follow_the_documented_formula():
+    """tc.Cement(stiffness=k) alone: zone 1 pushes with k (d0 - d), zone 3 with 0.1 k times the
+    distance to the nearer of d_break, d_free (default ratios 1.01, 1.03, 1.06), as documented;
+    written out here rather than read from the link table the kernel also reads."""
+    d0, k = 0.01, 700.0
+    d = np.array([0.8, 0.95, 0.999, 1.035, 1.04, 1.045, 1.055]) * d0
+    f, sim = sample_profile(d, d0, params=dict(stiffness=k))
+    expect = np.where(d < d0, k * (d0 - d), 0.1 * k * np.minimum(d - 1.03 * d0, 1.06 * d0 - d))
+    assert np.allclose(f, expect, rtol=1e-7, atol=1e-12), np.c_[d / d0, f, expect]
+    assert np.all(f > 0)
+    sim.close()
 
 
 def test_energy_is_minus_integral_of_force():
@@ -197,28 +210,48 @@ def test_p3_no_cohesion_after_break():
 
 
 def test_compression_never_breaks():
-    """A cemented stack crushed to 70 % of d0 (the top cube driven down, quasi-statically, then
-    released back) breaks no cement."""
+    """A mobile cube thrown at 1.8 m/s onto a held one it is cemented to: the cement is crushed
+    to about 70 % of d0, never breaks, pushes the cube back with the zone-1 law
+    f = kc (d0 - d) - z (d - d(n-1)) / T (measured from the kernel's step), and the cube comes
+    back to rest at the rest length (heavily damped cement: no rebound into tension)."""
     b = tc.SceneBuilder(gravity=G0)
     cube = tc.atoms.cube()
-    low = b.add_atom(cube, position=(0, 0, 0), fixed=True)
-    top = b.add_atom(cube, position=(0, 0, 0.02))
-    links = b.cement(tc.Cement(**CEM), contact_distance=0.0105)
+    b.add_atom(cube, position=(0, 0, 0), fixed=True)
+    top = b.add_atom(cube, position=(0, 0, 0.02), velocity=(0, 0, -1.8))
+    z = 10.0
+    links = b.cement(tc.Cement(damping=z, **CEM), contact_distance=0.0105)
     assert len(links) == 4
-    b.fasten(b.atom_masses(top))  # held, and moved by hand below
     sim = b.finalize(dt=1e-4, precision="f64")
-    d0 = sim.model.links.rest[links]
+    t = sim.model.links
+    d0, pairs = t.rest[links], t.pairs[links]
     mt = b.atom_masses(top)
-    x0 = sim.positions()
-    for s in np.concatenate([np.linspace(0, 1, 50), np.linspace(1, 0, 50)]):
-        x = x0.copy()
-        x[mt, 2] -= s * 0.3 * d0[0]
-        sim.set_positions(x, previous=x)
-        sim.step(2)
-        t = sim.model.links
-        d = np.linalg.norm(x[t.pairs[links, 0]] - x[t.pairs[links, 1]], axis=1)
-        if s == 1:
-            assert np.allclose(d / d0, 0.7)
+    m = b.masses()[mt]
+    kc, T = CEM["compression_stiffness"], sim.dt
+    lowest, f_deep, vz_min, vz_max = np.inf, None, 0.0, 0.0
+    for _ in range(300):
+        xp, x0 = sim.previous_positions(), sim.positions()
+        sim.step(1)
+        x1 = sim.positions()
+        assert np.all(sim.link_states()[links] == 0)
+        vz = (x1[mt, 2] - x0[mt, 2]).mean() / T
+        vz_min, vz_max = min(vz_min, vz), max(vz_max, vz)
+        d = np.linalg.norm(x0[pairs[:, 0]] - x0[pairs[:, 1]], axis=1)
+        if d.min() < lowest:
+            lowest = d.min()
+            # the cube's net force (its inner links cancel) against the cement's zone-1 law
+            measured = float(np.sum(m * (x1[mt, 2] - 2 * x0[mt, 2] + xp[mt, 2]))) / T ** 2
+            dp = np.linalg.norm(xp[pairs[:, 0]] - xp[pairs[:, 1]], axis=1)
+            up = np.abs(x0[pairs[:, 0], 2] - x0[pairs[:, 1], 2]) / d  # the links' tilt
+            f_deep = (measured, float(np.sum((kc * (d0 - d) - z * (d - dp) / T) * up)))
+    assert lowest < 0.72 * d0[0], lowest / d0[0]  # crushed
+    measured, law = f_deep
+    assert measured > 5.0 and abs(measured - law) < 1e-9 * law, f_deep  # ~10 N pushing up
+    assert vz_max > 0  # pushed back up
+    sim.step(2000)
+    assert np.all(sim.link_states()[links] == 0)
+    x = sim.positions()
+    d = np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1)
+    assert np.allclose(d, d0, rtol=1e-3) and np.all(d <= t.dpeak[links])  # back at rest, not pulled apart
     assert sim.broken_links() == 0
 
 
@@ -240,6 +273,39 @@ def test_region_override_weakens_selected_links():
     t2 = b2.link_table()
     at = b2.atom_ids()
     assert len(l2) == 4 and set(at[t2.pairs[l2]].ravel()) == {ids[1], ids[2]}
+
+
+def test_cement_selected_by_atoms_and_regions_by_atoms():
+    """Four cubes in a row (gaps 0-1, 1-2, 2-3): ``cement(atoms=...)`` cements only among the listed
+    atoms; ``tc.Region(atoms=...)`` selects the links with both ends in its atoms, or with
+    ``any_atom=True`` those with at least one."""
+    cube = tc.atoms.cube()
+
+    def row():
+        b = tc.SceneBuilder(gravity=G0)
+        return b, [b.add_atom(cube, position=(0.02 * k, 0, 0)) for k in range(4)]
+
+    def atom_pairs_of(b, links):
+        at = b.atom_ids()[b.link_table().pairs[links]]
+        return sorted({(int(min(p)), int(max(p))) for p in at})
+
+    b, ids = row()
+    links = b.cement(tc.Cement(stiffness=500.0), contact_distance=0.0105, atoms=[ids[1], ids[2], ids[3]])
+    assert len(links) == 8 and atom_pairs_of(b, links) == [(ids[1], ids[2]), (ids[2], ids[3])]
+
+    b, ids = row()
+    both = tc.Region(atoms=(ids[1], ids[2]))
+    touching = tc.Region(atoms=(ids[3],), any_atom=True)
+    links = b.cement(tc.Cement(stiffness=500.0), contact_distance=0.0105,
+                     regions=[(both, tc.Cement(stiffness=50.0)), (touching, tc.Cement(stiffness=5.0))])
+    t = b.link_table()
+    at = b.atom_ids()[t.pairs[links]]
+    k_of = {(int(min(p)), int(max(p))): set() for p in at}
+    for p, k in zip(at, t.k[links]):
+        k_of[(int(min(p)), int(max(p)))].add(float(k))
+    assert k_of == {(ids[0], ids[1]): {500.0}, (ids[1], ids[2]): {50.0}, (ids[2], ids[3]): {5.0}}
+    with pytest.raises(ValueError, match="unknown atom"):
+        row()[0].cement(tc.Cement(stiffness=1.0), contact_distance=0.0105, atoms=[99])
 
 
 def test_recursive_construction_levels():
