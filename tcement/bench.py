@@ -46,7 +46,7 @@ from .bench_cases import build_pile  # noqa: F401  (kept for callers of tcement.
 LATTICES = {"small": (10, 10, 16), "large": (40, 40, 40)}
 SCALING = {"1e3": (10, 10, 10), "1e4": (20, 20, 25), "1e5": (40, 50, 50), "1e6": (100, 100, 100)}
 MARK = "BENCH_JSON "
-SECTIONS = ("core", "scaling", "precision", "scenes")
+SECTIONS = ("core", "scaling", "precision", "scenes", "links", "peers", "vulkan")
 DEFAULT_OUT = os.path.join("renders", "bench")
 
 # What one full run does (and what --quick shrinks it to).
@@ -58,6 +58,10 @@ FULL = {
                   "precisions": ["f32", "f64"], "threads": 2, "durations": {}},
     "scenes": {"seconds": 3.0, "standins": ["hexwall_standin_1563", "pile_1563_contacts", "pile_1563_nocontacts"],
                "overrides": []},
+    "links": {"seconds": 3.0},
+    "peers": {"sizes": ["small", "large"], "precisions": ["f32", "f64"], "threads": [1, 2], "seconds": 2.0,
+              "repeats": 3},
+    "vulkan": {"seconds": 3.0},
 }
 QUICK = {
     "core": {"sizes": ["small"], "precisions": ["f32", "f64"], "threads": [2], "seconds": 0.3},
@@ -66,6 +70,9 @@ QUICK = {
     "precision": {"scenes": ["elastic", "fracture"], "n_dt": 3, "precisions": ["f32", "f64"], "threads": 2,
                   "durations": {"elastic": 0.05, "fracture": 0.02}, "fracture_precisions": ["f64"]},
     "scenes": {"seconds": 0.3, "standins": ["hexwall_standin_1563"], "overrides": ["simulation.settle_time=0"]},
+    "links": {"seconds": 0.3},
+    "peers": {"sizes": ["small"], "precisions": ["f32"], "threads": [1, 2], "seconds": 0.3, "repeats": 1},
+    "vulkan": {"seconds": 0.3},
 }
 
 
@@ -95,8 +102,12 @@ def _run_spec(spec: dict):
         return bc.lattice_case(spec["shape"], spec["precision"], spec["threads"], spec["collisions"],
                                spec["seconds"], case=spec.get("case"))
     if kind == "scene":
-        return bc.scene_case(spec["source"], threads=spec.get("threads"), seconds=spec["seconds"],
-                             precision=spec.get("precision"), overrides=spec.get("overrides", ()))
+        row = bc.scene_case(spec["source"], threads=spec.get("threads"), seconds=spec["seconds"],
+                            precision=spec.get("precision"), overrides=spec.get("overrides", ()),
+                            arch=spec.get("arch", "cpu"))
+        if spec.get("case"):
+            row["case"] = spec["case"]
+        return row
     if kind == "wp":
         return bc.work_precision(spec["scene"], n_dt=spec["n_dt"], precisions=spec["precisions"],
                                  threads=spec["threads"], duration=spec.get("duration"))
@@ -380,6 +391,62 @@ def merge_and_write(out: str, new_rows: list, sections_run: list, summary: dict,
     return data
 
 
+#: The large wall of the damped-links case: the hexa wall at 10 rows of 30 atoms (15,603 masses).
+BIG_WALL = ["scene.walls.0.rows=10", "scene.walls.0.per_row=30"]
+
+
+def links(seconds: float = 3.0):
+    """Cost per link-step of damped atom and cement links (the 15,603-mass hexa wall, before the
+    impact: contacts and ground included) against the bare undamped lattice, each run serial (1
+    thread) and with the solver's own choice. Returns (rows, summary)."""
+    rows = []
+    cfg = os.path.join("configs", "wall_hexa.yaml")
+    specs = [{"kind": "lattice", "shape": list(LATTICES["large"]), "precision": "f32", "threads": 1,
+              "collisions": False, "seconds": float(seconds), "case": "links_lattice_large"},
+             {"kind": "lattice", "shape": list(LATTICES["large"]), "precision": "f32", "threads": 2,
+              "collisions": False, "seconds": float(seconds), "case": "links_lattice_large"}]
+    if os.path.exists(cfg):
+        for th in (1, None):
+            specs.append({"kind": "scene", "source": cfg, "threads": th, "seconds": float(seconds),
+                          "overrides": BIG_WALL + ["simulation.settle_time=0"], "case": "links_wall_15603"})
+    for spec in specs:
+        r = _case("links", spec, rows)
+        if r is not None:
+            print(f"  {r['case']:20s} {r['masses']:6d} masses {r['links']:7d} links {r.get('execution')}: "
+                  f"{1e9 / r['link_steps_per_s']:.2f} ns/link-step ({r['steps_per_s']:.0f} steps/s)", flush=True)
+    ok = [r for r in rows if not r.get("failed")]
+    summ = {}
+    lat = [r for r in ok if r["case"] == "links_lattice_large"]
+    wall = [r for r in ok if r["case"] == "links_wall_15603"]
+    if lat and wall:
+        best_lat = max(lat, key=lambda r: r["link_steps_per_s"])
+        best_wall = max(wall, key=lambda r: r["link_steps_per_s"])
+        summ = {"lattice_ns_per_link_step": 1e9 / best_lat["link_steps_per_s"],
+                "wall_ns_per_link_step": 1e9 / best_wall["link_steps_per_s"],
+                "ratio": best_lat["link_steps_per_s"] / best_wall["link_steps_per_s"]}
+        print(f"  damped wall / bare lattice cost per link-step: x{summ['ratio']:.2f}", flush=True)
+    return rows, {"links": summ}
+
+
+def vulkan(seconds: float = 3.0):
+    """The medium column stepped on ``arch=vulkan``: here Mesa's lavapipe, Vulkan on the CPU, so a
+    check that the GPU code path runs, not a speed figure. Returns (rows, notes)."""
+    from .render.vulkan import rendering_available
+
+    ok, why = rendering_available()
+    if not ok:
+        print(f"  vulkan skipped: {why}", flush=True)
+        return [], [f"skipped: {why}"]
+    rows = []
+    cfg = os.path.join("configs", "column_breaks_in_three.yaml")
+    r = _case("vulkan", {"kind": "scene", "source": cfg, "seconds": float(seconds), "arch": "vulkan",
+                         "case": "vulkan_column_breaks_in_three"}, rows)
+    if r is not None:
+        r["device"] = "lavapipe (CPU Vulkan): correctness path, not a speed figure"
+        print(f"  {r['case']}: {r['steps_per_s']:.0f} steps/s on lavapipe (not a speed figure)", flush=True)
+    return rows, ["arch vulkan on lavapipe: a check of the GPU code path, not a speed figure"]
+
+
 # --------------------------------------------------------------------------- CLI
 def _csv(s, typ=str):
     return [typ(v) for v in str(s).split(",") if v != ""]
@@ -423,6 +490,16 @@ def build_parser():
     _common(sc)
     sc.add_argument("--configs", default=None, help="a folder or glob of YAML configs (default configs/*.yaml)")
     sc.add_argument("--threads", type=int, default=None, help="default: each config's own")
+    lk = sub.add_parser("links", help="damped links: the 15,603-mass wall against the bare lattice per link-step")
+    _common(lk)
+    pe = sub.add_parser("peers", help="LAMMPS side by side on the reference lattices (extra 'peers')")
+    _common(pe)
+    pe.add_argument("--sizes", default=None, help="small,large")
+    pe.add_argument("--precisions", default=None)
+    pe.add_argument("--threads", default=None)
+    pe.add_argument("--repeats", type=int, default=None, help="alternations of the two sides (best of)")
+    vk = sub.add_parser("vulkan", help="the medium column on arch=vulkan (lavapipe here: not a speed figure)")
+    _common(vk)
     pp = sub.add_parser("pile", help="1,563-mass pile with contacts on and off (prints only)")
     pp.add_argument("--seconds", type=float, default=3.0)
     pp.add_argument("--precisions", default="f32")
@@ -510,6 +587,25 @@ def main(argv=None) -> int:
                           a.threads if own else None, c["overrides"])
             rows += r
             notes["scenes"] = n
+        elif section == "links":
+            r, sm = links(a.seconds or c["seconds"])
+            rows += r
+            summary.update(sm)
+        elif section == "peers":
+            from .bench_peers import peers
+
+            r, sm, n = peers(a.seconds or c["seconds"],
+                             _csv(a.sizes) if own and a.sizes else c["sizes"],
+                             _csv(a.precisions) if own and a.precisions else c["precisions"],
+                             _csv(a.threads, int) if own and a.threads else c["threads"],
+                             a.repeats if own and a.repeats else c["repeats"])
+            rows += r
+            summary.update(sm)
+            notes["peers"] = n
+        elif section == "vulkan":
+            r, n = vulkan(a.seconds or c["seconds"])
+            rows += r
+            notes["vulkan"] = n
         print(f"   ({section}: {time.perf_counter() - t0:.0f} s)", flush=True)
     total = time.perf_counter() - t_start
     mach["bench_wall_s"] = total

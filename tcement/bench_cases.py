@@ -48,15 +48,12 @@ def has_contacts(sim) -> bool:
     return bool(env is not None and env.active and env.has_contacts)
 
 
-def warm_up(sim, all_variants: bool) -> float:
-    """Compile the step kernels before timing; returns the seconds it took. ``all_variants``
-    (scenes with contacts, whose fast phases use them): the grid build and check and the fused,
-    3-step and single-step kernels (``Solver.compile_kernels``); otherwise only the fused one."""
+def warm_up(sim, all_variants: bool = True) -> float:
+    """Compile the step kernel before timing (``Solver.compile_kernels``; one kernel per scene,
+    the contact grid's check and rebuild included); returns the seconds it took.
+    ``all_variants`` is kept for callers of the old three-kernel solver."""
     t0 = time.perf_counter()
-    if all_variants:
-        sim.solver.compile_kernels()
-    else:
-        sim.step(sim.solver.fused)
+    sim.solver.compile_kernels()
     return time.perf_counter() - t0
 
 
@@ -139,7 +136,7 @@ def lattice_case(shape, precision: str = "f32", threads: int | None = 2, collisi
            "collisions": bool(collisions), "masses": int(n), "links": int(nl), "precision": precision,
            "threads": threads or os.cpu_count(), "threads_setting": threads, "dt": DT, **m, "build_s": build_s,
            "peak_rss_delta_bytes": int(peak), "bytes_per_mass": peak / n,
-           "rss_after_bytes": current_rss_bytes(), **sim.stats()}
+           "rss_after_bytes": current_rss_bytes(), "execution": sim.execution["mode"], **sim.stats()}
     sim.close()
     return _rates(row)
 
@@ -177,7 +174,7 @@ STANDINS = {
 
 
 def scene_case(source: str, threads: int | None = None, seconds: float = 3.0, precision: str | None = None,
-               overrides=()) -> dict:
+               overrides=(), arch: str = "cpu") -> dict:
     """Steps/s and real-time factor of one scene at its configured step. ``source``: a YAML
     config path (built with ``tcement.scenes.build_scene``, construction stage included but
     not timed) or a stand-in name of :data:`STANDINS` (stepped at 0.9x its stability bound)."""
@@ -194,7 +191,7 @@ def scene_case(source: str, threads: int | None = None, seconds: float = 3.0, pr
         cfg = load_config(source, overrides=ov)
         if threads is None:
             threads = cfg.simulation.threads
-    runtime.ensure("cpu", threads)
+    runtime.ensure(arch, threads)
     rss0 = peak_rss_bytes()
     t0 = time.perf_counter()
     if cfg is None:
@@ -202,11 +199,11 @@ def scene_case(source: str, threads: int | None = None, seconds: float = 3.0, pr
         prec = precision or "f32"
         b = build_pile(coll, prec, cement=cem)
         dt = 0.9 * b.max_stable_dt()
-        sim = b.finalize(dt=dt, precision=prec, threads=threads)
+        sim = b.finalize(dt=dt, precision=prec, threads=threads, arch=arch)
         name, kind, cfg_path = source, "stand-in", None
         settle = 0.0
     else:
-        sim = build_scene(cfg, arch="cpu", threads=threads)
+        sim = build_scene(cfg, arch=arch, threads=threads)
         dt = sim.dt
         name, kind, cfg_path = cfg.name, "config", str(source)
         prec = cfg.simulation.precision
@@ -222,12 +219,12 @@ def scene_case(source: str, threads: int | None = None, seconds: float = 3.0, pr
     row = {"case": f"scene:{name}", "scene": name, "kind": kind, "config": cfg_path, "masses": int(n),
            "links": int(nl), "cement_links": int(np.count_nonzero(tab.type == L.CEMENT)),
            "precision": prec, "threads": threads or os.cpu_count(), "threads_setting": threads, "dt": float(dt),
-           "stability_dt": float(sim.max_stable_dt()),
+           "stability_dt": float(sim.max_stable_dt()), "arch": arch,
            "settle_time": settle, "overrides": applied, **m, "build_s": build_s,
            "realtime_factor": m["steps_per_s"] * dt,
            "collisions": sim.builder.collisions is not None, "ground": sim.builder.ground is not None,
            "peak_rss_delta_bytes": int(peak), "bytes_per_mass": peak / n, "broken_links": sim.broken_links(),
-           **sim.stats()}
+           "execution": sim.execution["mode"], "execution_reason": sim.execution["reason"], **sim.stats()}
     return _rates(row)
 
 

@@ -216,6 +216,46 @@ def write_plots(data, out) -> list:
 
 
 # --------------------------------------------------------------------------- report
+def _peers_links_vulkan(data) -> list:
+    """Report sections of ``bench peers``, ``bench links`` and ``bench vulkan``."""
+    L = []
+    secs = data.get("sections", {})
+    summ = data.get("summary", {})
+    if "peers" in secs:
+        L += ["## vs LAMMPS", "",
+              "The reference lattice as LAMMPS harmonic bonds (`fix nve`, OPENMP package) in the same run, the two "
+              "sides alternated; each side's best of 1 and 2 threads and of its repeats.", ""]
+        for n in secs["peers"].get("notes", []):
+            L += [f"Note: {n}", ""]
+        rat = summ.get("peers") or {}
+        if rat:
+            L += _table(["lattice", "masses", "precision", "tcement link-steps/s", "tcement threads",
+                         "LAMMPS link-steps/s", "LAMMPS threads", "vs LAMMPS"],
+                        [[k.split("_")[0], f"{v['masses']:,}", k.split("_")[1], _M(v["tcement"]),
+                          f"{v['tcement_threads']} ({v.get('tcement_execution')})", _M(v["lammps"]),
+                          v["lammps_threads"], f"{v['ratio']:.2f}x"] for k, v in sorted(rat.items())])
+    lk = summ.get("links") or {}
+    if "links" in secs:
+        L += ["## Damped links", "",
+              "Cost per link-step of the 15,603-mass hexa wall (damped atom and cement links, contacts and ground, "
+              "before the impact) against the bare undamped 64,000-mass lattice; best execution of each.", ""]
+        rows = _ok(_sec(data, "links"))
+        L += _table(["case", "masses", "links", "threads", "execution", "steps/s", "ns/link-step"],
+                    [[r["case"], f"{r['masses']:,}", f"{r['links']:,}", r.get("threads_setting") or "auto",
+                      r.get("execution"), f"{r['steps_per_s']:.0f}", f"{1e9 / r['link_steps_per_s']:.2f}"]
+                     for r in rows])
+        if lk:
+            L += [f"Damped wall / bare lattice: x{lk['ratio']:.2f} per link-step (target <= 2).", ""]
+    if "vulkan" in secs:
+        L += ["## Vulkan", ""]
+        for n in secs["vulkan"].get("notes", []):
+            L += [f"Note: {n}", ""]
+        L += _table(["case", "masses", "steps/s", "broken links", "device"],
+                    [[r["case"], f"{r['masses']:,}", f"{r['steps_per_s']:.0f}", r.get("broken_links"),
+                      r.get("device", "")] for r in _ok(_sec(data, "vulkan"))])
+    return L
+
+
 def write_report(data, out, plots=()) -> str:
     m = data.get("machine", {})
     L = ["# tcement benchmark", ""]
@@ -337,6 +377,7 @@ def write_report(data, out, plots=()) -> str:
                      for r in sn])
         for n in (secs.get("scenes") or {}).get("notes", []):
             L += [f"Note: {n}", ""]
+    L += _peers_links_vulkan(data)
     if plots:
         L += ["## Plots", ""] + [f"![{os.path.basename(p)}]({os.path.basename(p)})" for p in plots] + [""]
     text = "\n".join(L)

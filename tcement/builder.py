@@ -506,14 +506,18 @@ class SceneBuilder:
 
     # ------------------------------------------------------------------ finalize
     def finalize(self, dt: float, precision: str = "f32", arch: str = "cpu", threads: int | None = None,
-                 substeps: int = 8, check_stability: bool = True):
+                 substeps: int = 8, check_stability: bool = True, execution: str = "auto"):
         """Build the Taichi model/state/solver and return a :class:`tcement.Simulation`.
 
         dt: time step T (s). precision: "f32" or "f64". arch: "cpu", "vulkan" or "cuda".
-        threads: CPU threads (default: all). substeps: steps fused into one kernel launch.
-        Refuses a time step above the stability bound (see :mod:`tcement.stability`).
+        threads: CPU threads (default: all). substeps: steps fused into one launch when the
+        loops run in parallel. execution: "auto" (``threads=1`` runs serial, ``threads>=2``
+        parallel, otherwise both are timed on this scene and the faster kept), "serial" or
+        "parallel"; ``sim.execution`` says what was chosen and why. Refuses a time step above
+        the stability bound (see :mod:`tcement.stability`).
         """
         from .simulation import Simulation
 
         return Simulation.from_builder(self, dt=dt, precision=precision, arch=arch, threads=threads,
-                                       substeps=substeps, check_stability=check_stability)
+                                       substeps=substeps, check_stability=check_stability,
+                                       execution=execution)

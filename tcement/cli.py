@@ -143,7 +143,8 @@ def cmd_run(ns) -> int:
 def _print_summary(ns, summary) -> None:
     if not ns.quiet:
         print(f"{summary['name']}: {summary['frames']} frames, {summary['steps']} steps in "
-              f"{summary['wall_time_s']:.1f} s ({summary['steps_per_s'] or 0:.0f} steps/s); "
+              f"{summary['wall_time_s']:.1f} s ({summary['steps_per_s'] or 0:.0f} steps/s, "
+              f"{(summary.get('execution') or {}).get('mode', '?')}); "
               f"{summary['broken_links']} broken cement links, {summary['fragments_final']} fragments; "
               f"outputs in {summary['out_dir']}")
 

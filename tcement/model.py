@@ -4,7 +4,8 @@ Model holds per-mass constants (mass, inverse mass, fixed flag, atom id), the li
 and as a CSR adjacency (each mass lists its incident links in increasing link order, with a copy
 of the parameters per entry for locality), and the scene-wide constants (gravity, medium).
 State holds the three rotating position buffers of position Verlet (X(n-1), X(n), X(n+1)),
-and the per-link state (cement broken latch, break step and position).
+the per-link state (cement broken latch, break step and position) and, for damped links, each
+CSR entry's length at X(n-1).
 """
 
 from __future__ import annotations
@@ -111,6 +112,7 @@ class Model:
         self.mass_atom = _field(fb, ti.i32, self.n)
         self.csr_start = _field(fb, ti.i32, self.n + 1)
         ne = 2 * self.nl
+        self.n_entries = ne
         self.entry_nbr = _field(fb, ti.i32, ne)
         self.entry_link = _field(fb, ti.i32, ne)
         self.entry_type = _field(fb, ti.i32, ne)
@@ -172,6 +174,8 @@ class State:
         self.link_state = _field(fb, ti.i32, nl)
         self.link_break_step = _field(fb, ti.i32, nl)
         self.link_break_pos = _field(fb, R, nl, 3)
+        # length of each damped CSR entry at X(n-1), m (written by its own mass every step)
+        self.entry_dprev = _field(fb, R, model.n_entries if model.has_damping else 1)
         self.blowup = ti.field(ti.i64, shape=())  # smallest step*n + mass that went non-finite
         self._tree = fb.finalize()
         self.n = model.n
@@ -200,6 +204,7 @@ class State:
         buf[self.b_cur, : self.n] = x_now
         buf[self.b_prev, : self.n] = x_prev
         self.X.from_numpy(buf)
+        self.dirty = True  # the solver refreshes entry_dprev and the contact lists first
 
     def destroy(self) -> None:
         if self._tree is not None:

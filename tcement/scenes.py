@@ -392,7 +392,7 @@ def build_scene(cfg, arch: str | None = None, threads: int | None = None):
                                                  f"use dt <= {bound:.4g}")
     if settle:
         b.medium_damping = medium + s.settle_damping
-        sim = b.finalize(dt=s.dt, precision=s.precision, arch=arch, threads=threads, substeps=s.substeps,
+        sim = b.finalize(dt=s.dt, precision=s.precision, arch=arch, threads=threads, substeps=s.substeps, execution=s.execution,
                          check_stability=check)
         sim.step(int(round(s.settle_time / s.dt)))
         # the medium goes back to normal: sim.cement rebuilds the model from the builder
@@ -406,7 +406,7 @@ def build_scene(cfg, arch: str | None = None, threads: int | None = None):
     else:
         new = (b.cement(cement_args[0], contact_distance=cement_args[1], regions=cement_args[2])
                if cement_args is not None else np.zeros(0))
-        sim = b.finalize(dt=s.dt, precision=s.precision, arch=arch, threads=threads, substeps=s.substeps,
+        sim = b.finalize(dt=s.dt, precision=s.precision, arch=arch, threads=threads, substeps=s.substeps, execution=s.execution,
                          check_stability=check)
     info.cement_links = int(len(new))
     info.release_time = sim.time

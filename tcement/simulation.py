@@ -46,7 +46,7 @@ class Simulation:
     """A finalized scene. Build it with :meth:`tcement.SceneBuilder.finalize`."""
 
     def __init__(self, model: Model, state: State, solver: Solver, builder, dt: float, arch: str,
-                 threads, report: stability.StabilityReport):
+                 threads, report: stability.StabilityReport, execution: dict | None = None):
         self.model = model
         self.state = state
         self.solver = solver
@@ -56,6 +56,9 @@ class Simulation:
         self.threads = threads
         self._report = report
         self._generation = runtime.generation()
+        #: How the steps execute: mode ("serial"/"parallel"), the reason, and the timings when
+        #: the choice was measured (see :mod:`tcement.execution`).
+        self.execution = dict(execution or {"mode": solver.execution, "reason": "given", "threads": threads})
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -77,7 +80,7 @@ class Simulation:
 
     @classmethod
     def from_builder(cls, builder, dt, precision="f32", arch="cpu", threads=None, substeps=9,
-                     check_stability=True, env_factory=None):
+                     check_stability=True, env_factory=None, execution="auto"):
         try:
             dt = float(dt)
         except (TypeError, ValueError):
@@ -98,11 +101,16 @@ class Simulation:
                 f"{stability.describe_mass_links(i, builder.link_table())}). "
                 f"Use dt <= {report.dt_max:.6g} s."
             )
+        from .execution import EXECUTIONS, make_solver
+
+        if execution not in EXECUTIONS:
+            raise ValueError(f"execution must be one of {EXECUTIONS}, got {execution!r}")
         runtime.ensure(arch, threads)
         model = Model(builder, precision)
         state = State(model, builder.positions(), builder.velocities(), dt)
-        solver = Solver(model, state, dt, substeps=substeps, builder=builder)
-        return cls(model, state, solver, builder, dt, arch, threads, report)
+        solver, info = make_solver(model, state, dt, substeps, builder, arch=arch, threads=threads,
+                                   execution=execution)
+        return cls(model, state, solver, builder, dt, arch, threads, report, execution=info)
 
     def _check_alive(self) -> None:
         if self._generation != runtime.generation():
@@ -141,10 +149,10 @@ class Simulation:
         return self
 
     # ------------------------------------------------------------------ snapshots
-    #: Per-step fields of the device environment that a snapshot carries (neighbour lists,
-    #: grid, the positions at the last grid build and the rebuild counters' device side).
-    ENV_STATE_FIELDS = ("build_pos", "nbr_list", "nbr_count", "cell_count", "cell_items", "flags", "maxes")
-    ENV_STATE_COUNTERS = ("built", "rebuilds", "skin_violations", "grid_growths")
+    #: Per-step fields of the contact grid that a snapshot carries (neighbour lists, grid, the
+    #: positions at the last build, and its flags: rebuild due, rebuild count).
+    ENV_STATE_FIELDS = ("build_pos", "nbr_list", "nbr_cement", "nbr_count", "cell_count", "cell_items", "flags")
+    ENV_STATE_COUNTERS = ("grid_growths",)
 
     def fingerprint(self) -> str:
         """A hash (hex) of what the dynamics depend on: masses, fixed flags, every link's pair,
@@ -176,11 +184,14 @@ class Simulation:
                "X": S.X.to_numpy(), "link_state": S.link_state.to_numpy(),
                "link_break_step": S.link_break_step.to_numpy(), "link_break_pos": S.link_break_pos.to_numpy(),
                "blowup": np.array(int(S.blowup[None]), dtype=np.int64)}
+        self.solver._prepare()  # entry_dprev and the contact lists current
+        out["entry_dprev"] = S.entry_dprev.to_numpy()
         env = self.solver.env
         if env is not None:
             out["env.capacity"] = np.array(env.capacity)
-            for name in self.ENV_STATE_FIELDS:
-                out[f"env.{name}"] = getattr(env, name).to_numpy()
+            grid = env.contacts
+            for name in self.ENV_STATE_FIELDS if grid is not None else ():
+                out[f"env.{name}"] = getattr(grid, name).to_numpy()
             for name in self.ENV_STATE_COUNTERS:
                 out[f"env.{name}"] = np.array(int(getattr(env, name)))
         return out
@@ -220,17 +231,18 @@ class Simulation:
                                  f"{dtype}{list(shape)}")
             field.from_numpy(arr)
 
-        for name in ("X", "link_state", "link_break_step", "link_break_pos"):
+        for name in ("X", "link_state", "link_break_step", "link_break_pos", "entry_dprev"):
             load(getattr(S, name), snap[name], name)
         S.cur = int(snap["cur"])
         S.step = int(snap["step"])
         S.blowup[None] = int(snap["blowup"])
+        S.dirty = False  # entry_dprev and the contact grid come from the snapshot
         if env is not None:
-            for name in self.ENV_STATE_FIELDS:
-                load(getattr(env, name), snap[f"env.{name}"], f"env.{name}")
+            grid = env.contacts
+            for name in self.ENV_STATE_FIELDS if grid is not None else ():
+                load(getattr(grid, name), snap[f"env.{name}"], f"env.{name}")
             for name in self.ENV_STATE_COUNTERS:
-                v = int(snap[f"env.{name}"])
-                setattr(env, name, bool(v) if name == "built" else v)
+                setattr(env, name, int(snap[f"env.{name}"]))
 
     # ------------------------------------------------------------------ reading
     def positions(self) -> np.ndarray:
@@ -335,9 +347,8 @@ class Simulation:
         lpos = self.state.link_break_pos.to_numpy()[:nl_old]
         step, blow = self.state.step, int(self.state.blowup[None])
         substeps = self.solver.fused
-        if self.solver.env is not None:
-            self.solver.env.destroy()
-        self.solver._tree.destroy()
+        mode = self.solver.execution
+        self.solver.destroy()
         self.state.destroy()
         self.model.destroy()
         self.model = Model(b, self.model.precision)
@@ -351,7 +362,8 @@ class Simulation:
                 buf = f.to_numpy()
                 buf[:nl_old] = arr
                 f.from_numpy(buf)
-        self.solver = Solver(self.model, self.state, self.dt, substeps=substeps, builder=b)
+        self.solver = Solver(self.model, self.state, self.dt, substeps=substeps, builder=b, execution=mode,
+                             gpu=self.arch != "cpu")
         self._report = report
         return new
 
@@ -409,12 +421,11 @@ class Simulation:
                  "x": float(pos[l, 0]), "y": float(pos[l, 1]), "z": float(pos[l, 2])} for l in sel]
 
     def stats(self) -> dict:
-        """Solver counters: grid rebuilds, skin violations, grid growths."""
+        """Solver counters: contact grid rebuilds and grid growths (cell overflows)."""
         env = self.solver.env
         if env is None or not env.has_contacts:
-            return {"grid_rebuilds": 0, "skin_violations": 0, "grid_growths": 0}
-        return {"grid_rebuilds": env.rebuilds, "skin_violations": env.skin_violations,
-                "grid_growths": env.grid_growths}
+            return {"grid_rebuilds": 0, "grid_growths": 0}
+        return {"grid_rebuilds": env.contacts.rebuilds, "grid_growths": env.grid_growths}
 
     def max_stable_dt(self) -> float:
         """The stability bound on T (s) of DESIGN.md section 2 for this scene."""
@@ -431,8 +442,6 @@ class Simulation:
     def close(self) -> None:
         """Free the Taichi fields of this simulation."""
         if self._generation == runtime.generation():
-            if self.solver.env is not None:
-                self.solver.env.destroy()
-            self.solver._tree.destroy()
+            self.solver.destroy()
             self.state.destroy()
             self.model.destroy()

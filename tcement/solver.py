@@ -3,11 +3,21 @@
 Forces are gathered, never scattered: each mass walks its CSR list of incident links in a fixed
 order and evaluates every link itself from its neighbours' positions (each link is evaluated
 from both ends; both see the same ``|X1 - X2|`` bit for bit, so latched cement states are decided
-identically). No float atomics, so results are bit-identical run to run and across thread
-counts. Several steps are fused in one kernel launch (a static unroll over three rotating
-position buffers). Link types absent from the model are compiled out.
-"""
+identically). No float atomics, so results are bit-identical run to run, across thread counts and
+between the two ways of executing a step:
 
+* ``serial``: one kernel launch runs many steps as plain loops on one thread (a runtime loop over
+  steps, the three position buffers rotating by index). No thread-pool dispatch at all: on a CPU
+  a parallel loop has a fixed cost of tens of microseconds, more than a whole step of a small
+  scene.
+* ``parallel``: ``fused`` steps per launch (a static unroll), each step one parallel loop over
+  the masses. Large scenes on several cores, and GPUs.
+
+Damped links read their length at the previous step from ``State.entry_dprev`` (written by the
+same mass one step earlier, so the same bits) instead of gathering X(n-1) again. The contact
+grid is checked and rebuilt inside the launch (see :mod:`tcement.environment.contacts`). Link
+types and environment parts absent from the model are compiled out.
+"""
 
 import numpy as np
 import taichi as ti
@@ -16,40 +26,55 @@ from . import links as L
 from .model import Model, State
 
 POSITION_LIMIT = 1.0e6  # m: a mass further than this from the origin counts as a blow-up
-
-
-#: Steps per launch of the middle kernel, used when a full fused launch is not safe (fast masses
-#: between two collision-grid checks) but a few steps are.
-MID_FUSED = 3
+#: Most steps one serial launch runs (keeps Ctrl-C responsive between launches).
+SERIAL_CHUNK = 4096
+NO_BLOWUP = np.iinfo(np.int64).max
+EXECUTIONS = ("serial", "parallel")
 
 
 class Solver:
-    """Compiles the step kernels of one model. ``fused`` (a multiple of 3) steps per launch."""
+    """Compiles the step kernels of one model. ``execution``: "serial" or "parallel";
+    ``substeps``: steps per launch in parallel execution."""
 
-    def __init__(self, model: Model, state: State, dt: float, substeps: int = 9, builder=None):
+    def __init__(self, model: Model, state: State, dt: float, substeps: int = 9, builder=None,
+                 execution: str = "parallel", gpu: bool = False):
         from .environment import make_environment
 
+        if execution not in EXECUTIONS:
+            raise ValueError(f"execution must be one of {EXECUTIONS}, got {execution!r}")
+        if gpu and execution == "serial":
+            raise ValueError("serial execution is for CPUs; on a GPU loops stay parallel")
         self.model = model
         self.state = state
         self.dt = float(dt)
         if int(substeps) < 1:
             raise ValueError(f"substeps must be >= 1, got {substeps!r}")
         self.fused = int(substeps)
-        self.launches = {"fused": 0, "mid": 0, "one": 0}  # kernel launches of each size so far
+        self.execution = execution
+        self.gpu = bool(gpu)
+        self.launches = {"serial": 0, "fused": 0}  # kernel launches of each kind so far
         self.builder = builder
         self.env = make_environment(builder, model, state, dt) if builder is not None else None
         self._build()
 
+    @property
+    def contacts(self):
+        env = self.env
+        return env.contacts if env is not None and env.has_contacts else None
+
     def _grow_grid(self) -> None:
-        """A grid cell overflowed: double the cell capacity and recompile (no contact lost: the
-        overflow is caught right after binning, before any force is computed)."""
+        """A grid cell or a neighbour list overflowed (caught before any force used the lists):
+        double the capacity and recompile; the next step rebuilds."""
         from .environment import make_environment
 
         cap = self.env.capacity * 2
         grown = self.env.grid_growths + 1
+        rebuilds = self.env.contacts.rebuilds
         self.env.destroy()
         self.env = make_environment(self.builder, self.model, self.state, self.dt, capacity=cap)
         self.env.grid_growths = grown
+        from .environment.contacts import REBUILDS
+        self.env.contacts.flags[REBUILDS] = rebuilds
         self._tree.destroy()
         self._build()
 
@@ -59,8 +84,6 @@ class Solver:
         R = M.real
         n = M.n
         T = self.dt
-        T2 = T * T
-        inv_T = 1.0 / T
         gx, gy, gz = (float(v) for v in M.gravity)
         med = float(M.medium_damping)
         has_med = med > 0.0
@@ -74,19 +97,24 @@ class Solver:
         has_damp = M.has_damping
         has_links = M.nl > 0
         lim2 = POSITION_LIMIT ** 2
+        serial = self.execution == "serial"
         # Float constants live in a field of the model's precision: a Python float literal in a
         # kernel would be rounded to Taichi's default f32.
         fb = ti.FieldsBuilder()
         consts = ti.field(R)
         fb.dense(ti.i, 8).place(consts)
         self._tree = fb.finalize()
-        consts.from_numpy(np.array([T, T2, inv_T, gx, gy, gz, med, 0.0], dtype=consts.to_numpy().dtype))
+        consts.from_numpy(np.array([T, T * T, 1.0 / T, gx, gy, gz, med, 0.0], dtype=consts.to_numpy().dtype))
         self.consts = consts
         env = self.env
         has_env = env is not None and env.active
-        env_force = env_finish = None
+        has_contacts = has_env and env.has_contacts
+        prestep = env_force = env_finish = None
         if has_env:
-            env_force, env_finish = env.make_funcs(M, S)
+            # CPUs rebuild the contact lists serially (rare; no dispatch cost on every step)
+            prestep, env_force, env_finish = env.make_funcs(serial_rebuild=not self.gpu)
+        flags = env.contacts.flags if has_contacts else None
+        from .environment.contacts import OVERFLOW
 
         mass_inv, mass_fixed = M.mass_inv, M.mass_fixed
         start, e_nbr, e_link, e_type = M.csr_start, M.entry_nbr, M.entry_link, M.entry_type
@@ -94,6 +122,7 @@ class Solver:
         c_kc, c_kr, c_dpeak, c_dbreak, c_dfree = (M.link_kc, M.link_kr, M.link_dpeak,
                                                    M.link_dbreak, M.link_dfree)
         lstate, lstep, lpos = S.link_state, S.link_break_step, S.link_break_pos
+        dprev = S.entry_dprev
         X = S.X
         blowup = S.blowup
 
@@ -141,127 +170,162 @@ class Solver:
             return fs
 
         @ti.func
-        def substep(bp, bc, bn, step):
+        def mass_step(i, bp, bc, bn, step):
+            """X(n+1) of mass i from X(n) (buffer bc) and X(n-1) (bp) into buffer bn."""
+            cT2, cinvT = consts[1], consts[2]
+            g_vec = ti.Vector([consts[3], consts[4], consts[5]])
+            cmed = consts[6]
+            xi = X[bc, i]
+            if mass_fixed[i] != 0:
+                X[bn, i] = xi
+            else:
+                xpi = X[bp, i]
+                f = ti.Vector([0.0, 0.0, 0.0], dt=R)
+                if ti.static(has_links):
+                    for e in range(start[i], start[i + 1]):
+                        j = e_nbr[e]
+                        xj = X[bc, j]
+                        dx = xi - xj
+                        d = ti.sqrt(dx.dot(dx))
+                        dp = ti.cast(0.0, R)
+                        if ti.static(has_damp):
+                            if e_z[e] != 0.0:
+                                dp = dprev[e]  # this entry's length one step ago (same bits)
+                                dprev[e] = d
+                        t = single_code
+                        if ti.static(not single_type):
+                            t = e_type[e]
+                        fs = link_scalar(e, t, d, dp, xi, xj, step, cinvT)
+                        if d > 0.0:
+                            f += (fs / d) * dx
+                fn = ti.cast(0.0, R)
+                if ti.static(has_env):
+                    fe = env_force(i, xi, xpi, bc, bp)
+                    f += ti.Vector([fe[0], fe[1], fe[2]])
+                    fn = fe[3]
+                acc = f * mass_inv[i] + g_vec
+                if ti.static(has_med):
+                    acc -= (cmed * cinvT * mass_inv[i]) * (xi - xpi)
+                xnew = 2.0 * xi - xpi + cT2 * acc
+                if ti.static(has_env):
+                    xnew = env_finish(i, xi, xnew, fn, cT2)
+                X[bn, i] = xnew
+                if not (xnew.dot(xnew) < lim2):
+                    ti.atomic_min(blowup[None], ti.cast(step, ti.i64) * n + i)
+
+        @ti.func
+        def halted():
+            h = False
+            if ti.static(has_contacts):
+                h = flags[OVERFLOW] != 0
+            return h
+
+        @ti.kernel
+        def init_dprev(bp: ti.i32):
+            """Every damped entry's length at X(n-1) (after the host set the positions)."""
             for i in range(n):
-                cT2, cinvT = consts[1], consts[2]
-                g_vec = ti.Vector([consts[3], consts[4], consts[5]])
-                cmed = consts[6]
-                xi = X[bc, i]
-                if mass_fixed[i] != 0:
-                    X[bn, i] = xi
-                else:
-                    xpi = X[bp, i]
-                    f = ti.Vector([0.0, 0.0, 0.0], dt=R)
-                    if ti.static(has_links):
-                        for e in range(start[i], start[i + 1]):
-                            j = e_nbr[e]
-                            xj = X[bc, j]
-                            dx = xi - xj
-                            d = ti.sqrt(dx.dot(dx))
-                            dp = ti.cast(0.0, R)
-                            if ti.static(has_damp):
-                                if e_z[e] != 0.0:
-                                    dpx = xpi - X[bp, j]
-                                    dp = ti.sqrt(dpx.dot(dpx))
-                            t = single_code
-                            if ti.static(not single_type):
-                                t = e_type[e]
-                            fs = link_scalar(e, t, d, dp, xi, xj, step, cinvT)
-                            if d > 0.0:
-                                f += (fs / d) * dx
-                    fn = ti.cast(0.0, R)
+                for e in range(start[i], start[i + 1]):
+                    if e_z[e] != 0.0:
+                        dx = X[bp, i] - X[bp, e_nbr[e]]
+                        dprev[e] = ti.sqrt(dx.dot(dx))
+
+        self._init_dprev = init_dprev if has_damp and has_links else None
+
+        if serial:
+            @ti.kernel
+            def advance_serial(b0: ti.i32, step0: ti.i32, nsteps: ti.i32) -> ti.i32:
+                """Up to ``nsteps`` steps on one thread; returns the steps done (fewer after a
+                blow-up or a grid overflow)."""
+                s = 0
+                while s < nsteps:
+                    bp = (b0 + s) % 3
+                    bc = (b0 + s + 1) % 3
+                    bn = (b0 + s + 2) % 3
                     if ti.static(has_env):
-                        fe = env_force(i, xi, xpi, bc, bp)
-                        f += ti.Vector([fe[0], fe[1], fe[2]])
-                        fn = fe[3]
-                    acc = f * mass_inv[i] + g_vec
-                    if ti.static(has_med):
-                        acc -= (cmed * cinvT * mass_inv[i]) * (xi - xpi)
-                    xnew = 2.0 * xi - xpi + cT2 * acc
+                        prestep(bc, True, s)
+                    if halted():
+                        break
+                    for i in range(n):
+                        mass_step(i, bp, bc, bn, step0 + s)
+                    s += 1
+                    if blowup[None] != ti.i64(NO_BLOWUP):
+                        break
+                return s
+
+            self._advance = advance_serial
+        else:
+            fused = self.fused
+
+            @ti.kernel
+            def advance_fused(b0: ti.i32, step0: ti.i32, count: ti.i32) -> ti.i32:
+                """``count`` (<= fused) steps, each a parallel loop; returns 1 when a grid overflow
+                stopped it (the steps done are then in the grid's STEPS_DONE flag)."""
+                for s in ti.static(range(fused)):
+                    bp, bc, bn = (b0 + s) % 3, (b0 + s + 1) % 3, (b0 + s + 2) % 3
                     if ti.static(has_env):
-                        xnew = env_finish(i, xi, xnew, fn, cT2)
-                    X[bn, i] = xnew
-                    if not (xnew.dot(xnew) < lim2):
-                        ti.atomic_min(blowup[None], ti.cast(step, ti.i64) * n + i)
+                        prestep(bc, s < count, s)
+                    for i in range(n):
+                        if s < count and not halted():
+                            mass_step(i, bp, bc, bn, step0 + s)
+                out = 0
+                if ti.static(has_contacts):
+                    out = flags[OVERFLOW]
+                return out
 
-        fused = self.fused
+            self._advance = advance_fused
 
-        @ti.kernel
-        def advance_fused(b0: ti.i32, step0: ti.i32):
-            for s in ti.static(range(fused)):
-                substep((b0 + s) % 3, (b0 + s + 1) % 3, (b0 + s + 2) % 3, step0 + s)
-
-        @ti.kernel
-        def advance_one(b0: ti.i32, step0: ti.i32):
-            substep(b0, (b0 + 1) % 3, (b0 + 2) % 3, step0)
-
-        @ti.kernel
-        def advance_mid(b0: ti.i32, step0: ti.i32):
-            for s in ti.static(range(MID_FUSED)):
-                substep((b0 + s) % 3, (b0 + s + 1) % 3, (b0 + s + 2) % 3, step0 + s)
-
-        self._advance_fused = advance_fused
-        self._advance_one = advance_one
-        # compiled on first use only (Taichi compiles at the first call): scenes whose masses
-        # move fast for a while (impacts) run MID_FUSED steps per launch instead of single ones
-        self._advance_mid = advance_mid if self.fused > MID_FUSED else None
-        self._kernels = {"fused": (advance_fused, fused), "mid": (self._advance_mid, MID_FUSED),
-                         "one": (advance_one, 1)}
+    def destroy(self) -> None:
+        """Free this solver's own fields (constants and environment); the model and state stay."""
+        if self.env is not None:
+            self.env.destroy()
+        self._tree.destroy()
 
     # ------------------------------------------------------------------ stepping
-    def _plan(self, want: int) -> int:
-        """Steps that may run before the next check (rebuilding the collision grid if needed)."""
-        if self.env is None or not self.env.active:
-            return want
-        while True:
-            k = self.env.plan(self.state, want)
-            if k is not None:
-                return k
-            self._grow_grid()
-
-    def _launch(self, kind: str) -> None:
-        """One launch of the fused, middle or single-step kernel, and its bookkeeping."""
+    def _prepare(self) -> None:
+        """Bring per-step caches up to date after the host wrote positions."""
         S = self.state
-        kernel, k = self._kernels[kind]
-        self.launches[kind] += 1
-        kernel(S.b_prev, S.step)
-        S.cur = (S.cur + k) % 3
-        S.step += k
+        if S.dirty:
+            if self._init_dprev is not None:
+                self._init_dprev(S.b_prev)
+            if self.contacts is not None:
+                self.contacts.request_rebuild()
+            S.dirty = False
+
+    def _launch(self, k: int) -> int:
+        """One launch of at most ``k`` steps; returns the steps done (0 after a grid overflow,
+        which grows the grid)."""
+        S = self.state
+        if self.execution == "serial":
+            self.launches["serial"] += 1
+            done = int(self._advance(S.b_prev, S.step, k))
+            overflow = done < k and int(S.blowup[None]) == NO_BLOWUP
+        else:
+            self.launches["fused"] += 1
+            overflow = bool(self._advance(S.b_prev, S.step, k))
+            done = k
+            if overflow:
+                from .environment.contacts import STEPS_DONE
+                done = int(self.contacts.flags[STEPS_DONE])
+        S.cur = (S.cur + done) % 3
+        S.step += done
+        if overflow:
+            self._grow_grid()
+        return done
 
     def compile_kernels(self) -> int:
-        """Compile every kernel a run may launch (grid build and check, fused, middle and single
-        step) by launching each once; advances the state by the steps taken (returned). For
-        benchmarks that time stepping alone."""
-        S = self.state
-        s0 = S.step
-        if self.env is not None and self.env.has_contacts:
-            self.env.built = False
-        self._plan(self.fused)
-        for kind in ("fused", "mid", "one"):
-            if kind != "mid" or self._advance_mid is not None:
-                self._launch(kind)
-        return S.step - s0
+        """Compile the step kernel (and the damped-length initialiser) by launching it once;
+        advances the state by the steps taken (returned). For benchmarks that time stepping."""
+        s0 = self.state.step
+        self.advance(self.fused if self.execution == "parallel" else 1)
+        return self.state.step - s0
 
     def advance(self, nsteps: int) -> None:
-        """Advance ``nsteps`` steps. Positions stay on the device. Steps run ``fused`` per launch;
-        when masses move too fast for a fused launch between two grid checks, the safe number of
-        single-step launches runs before the next check."""
+        """Advance ``nsteps`` steps. Positions stay on the device."""
         S = self.state
+        self._prepare()
+        chunk = SERIAL_CHUNK if self.execution == "serial" else self.fused
         done = 0
         while done < nsteps:
-            left = nsteps - done
-            k = self._plan(min(self.fused, left) if left >= self.fused else left)
-            k = max(1, min(k, left))
-            if k == self.fused:
-                self._launch("fused")
-            else:
-                m = k
-                if self._advance_mid is not None:
-                    while m >= MID_FUSED:
-                        self._launch("mid")
-                        m -= MID_FUSED
-                for _ in range(m):
-                    self._launch("one")
-            done += k
-            if S.blowup[None] != np.iinfo(np.int64).max:
+            done += self._launch(min(chunk, nsteps - done))
+            if int(S.blowup[None]) != NO_BLOWUP:
                 return

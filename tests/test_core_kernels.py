@@ -86,7 +86,9 @@ SCRIPT = textwrap.dedent("""
     sys.path.insert(0, {tests!r})
     from test_core_kernels import mixed_network
     b = mixed_network(np.random.default_rng(7), n=400, nl=2400)
-    sim = b.finalize(dt=2e-4, precision=sys.argv[1], threads=int(sys.argv[2]), check_stability=False)
+    sim = b.finalize(dt=2e-4, precision=sys.argv[1], threads=int(sys.argv[2]), check_stability=False,
+                     execution=sys.argv[4])
+    assert sim.execution["mode"] == {"auto": "serial" if sys.argv[2] == "1" else "parallel"}.get(sys.argv[4], sys.argv[4])
     sim.step(10_000)
     np.save(sys.argv[3], np.concatenate([sim.positions(), sim.previous_positions()]))
 """)
@@ -98,14 +100,16 @@ def test_determinism_runs_and_threads(tmp_path, precision):
     script = tmp_path / "run.py"
     script.write_text(SCRIPT.format(tests=os.path.dirname(__file__)))
     outs = []
-    for k, threads in enumerate((2, 2, 1)):
+    # parallel on 2 threads twice, serial (threads=1), parallel on 1 thread
+    for k, (threads, execution) in enumerate(((2, "auto"), (2, "auto"), (1, "auto"), (1, "parallel"))):
         out = tmp_path / f"x{k}.npy"
-        subprocess.run([sys.executable, str(script), precision, str(threads), str(out)], check=True,
+        subprocess.run([sys.executable, str(script), precision, str(threads), str(out), execution], check=True,
                        capture_output=True)
         outs.append(np.load(out))
     assert np.all(np.isfinite(outs[0]))
     assert np.array_equal(outs[0], outs[1])  # two runs in a row
-    assert np.array_equal(outs[0], outs[2])  # 1 thread vs 2 threads
+    assert np.array_equal(outs[0], outs[2])  # parallel on 2 threads vs serial
+    assert np.array_equal(outs[0], outs[3])  # 2 threads vs 1 thread, both parallel
 
 
 def test_coincident_masses_no_nan():

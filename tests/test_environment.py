@@ -226,28 +226,35 @@ def test_heavy_pendulum_hits_column_no_nan_no_energy_gain():
     assert sim.broken_links() > 0  # it did hit and break the column
 
 
-def test_fused_middle_and_single_launches_give_the_same_bits():
-    """Fast masses make the solver split a fused launch into 3-step and 1-step launches between
-    grid checks; the result must not depend on how the steps were launched."""
+def test_serial_fused_and_single_launches_give_the_same_bits_through_device_rebuilds():
+    """Fast masses make the contact lists go stale within a launch: the device-side check must
+    rebuild them between two steps of the same launch. Serial execution (one launch for all the
+    steps), parallel fused launches of 9 and parallel single steps must give the same bits."""
     sims = []
-    for substeps in (9, 1):
+    for execution, substeps in (("serial", 9), ("parallel", 9), ("parallel", 1)):
         b = random_contact_scene(3, "grid")
-        sims.append(b.finalize(dt=1e-4, precision="f64", check_stability=False, substeps=substeps))
-    fast, single = sims
-    # speeds at which 9 steps between grid checks are not safe but 3 are: the solver allows
-    # 2 * k * (step displacement) <= skin / 2, so aim at k = 5
-    skin = fast.builder.collisions.skin
-    v = fast.velocities()
-    v *= (skin / 2 / (2 * 5) / 1e-4) / np.linalg.norm(v, axis=1, keepdims=True)
+        sims.append(b.finalize(dt=1e-4, precision="f64", check_stability=False, substeps=substeps,
+                               execution=execution))
+    skin = sims[0].builder.collisions.skin
+    v = sims[0].velocities()
+    # half a skin in about 5 steps: several rebuilds inside every launch of 9 or more steps
+    v *= (skin / 2 / 5 / 1e-4) / np.linalg.norm(v, axis=1, keepdims=True)
     for s in sims:
         s.set_velocities(v)
-    for _ in range(10):
-        fast.step(27)
-        single.step(27)
-        assert np.array_equal(fast.positions(), single.positions())
-        assert np.array_equal(fast.previous_positions(), single.previous_positions())
-    used = fast.solver.launches
-    assert used["mid"] > 0 and used["one"] > 0, used
-    assert single.solver.launches["mid"] == 0
+    ref = sims[0]
+    for _ in range(6):
+        for s in sims:
+            s.step(27)
+        for s in sims[1:]:
+            assert np.array_equal(ref.positions(), s.positions())
+            assert np.array_equal(ref.previous_positions(), s.previous_positions())
+    assert [s.execution["mode"] for s in sims] == ["serial", "parallel", "parallel"]
+    # one launch per step() call (no host round trip for the grid check), plus one more after
+    # each grid growth (a cell overflow stops the launch before any force uses the lists)
+    assert ref.solver.launches["serial"] == 6 + ref.stats()["grid_growths"]
+    # more rebuilds than launches: lists were rebuilt between two steps of one launch
+    assert ref.stats()["grid_rebuilds"] > ref.solver.launches["serial"]
+    rebuilds = [s.stats()["grid_rebuilds"] for s in sims]
+    assert rebuilds == [rebuilds[0]] * 3  # the same exact criterion, whatever the launches
     for s in sims:
         s.close()

@@ -309,7 +309,11 @@ class SimulationSpec(_Spec):
                        ge=1, le=MAX_SUBSTEPS)
     precision: Literal["f32", "f64"] = _f("f32", "floating-point precision of the simulation")
     arch: Literal["cpu", "vulkan", "cuda"] = _f("cpu", "Taichi backend")
-    threads: Optional[Int] = _f(None, "CPU threads (default: all)", ge=1, le=1024)
+    threads: Optional[Int] = _f(None, "CPU threads (default: all; 1 runs the steps serially)", ge=1, le=1024)
+    execution: Literal["auto", "serial", "parallel"] = _f(
+        "auto", "how the steps run on the CPU: serial (one thread, no dispatch cost: small scenes), parallel, "
+                "or auto (threads=1 is serial, threads>=2 parallel, otherwise the faster of the two, timed "
+                "on this scene)")
     seed: Int = _f(0, "random seed (piles)", ge=0, le=2**32 - 1)
     check_stability: Bool = _f(True, "refuse a dt over the scene's stability bound (false: run it anyway, to "
                                      "study a blow-up; the run stops at the first non-finite state)")

@@ -226,6 +226,7 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
         "stability_dt": info.stability_dt,
         "precision": s.precision,
         "arch": arch,
+        "execution": dict(sim.execution),
         "fps": o.fps,
         "frames": len(rows),
         "steps_per_frame": steps_per_frame,

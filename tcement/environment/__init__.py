@@ -1,0 +1,98 @@
+"""Environment interactions of every mass, assembled only when a scene has them: the ground
+plane with dry friction and the foundation springs (:mod:`.ground`), and contacts between atoms
+on a device-side grid (:mod:`.contacts`)."""
+
+import numpy as np
+
+from .contacts import KISSING, MAX_NEIGHBOURS, Collisions, ContactGrid, collide_mask  # noqa: F401
+from .ground import DryFriction, Ground, Supports  # noqa: F401
+
+
+class Environment:
+    """Device side of the environment of one model: the supports (ground, friction, foundation
+    springs) and the contact grid, and the Taichi funcs the solver calls for each mass."""
+
+    def __init__(self, builder, model, state, dt, capacity=None):
+        self.builder = builder
+        self.model = model
+        c = builder.collisions
+        self.supports = Supports(builder, model, dt, c.radius if c is not None else 0.0)
+        self.contacts = ContactGrid(builder, model, state, dt, capacity) if c is not None else None
+        self.has_contacts = self.contacts is not None
+        self.active = self.supports.active or self.has_contacts
+        self.capacity = self.contacts.capacity if self.has_contacts else 1
+        self.grid_growths = 0
+
+    def destroy(self):
+        self.supports.destroy()
+        if self.contacts is not None:
+            self.contacts.destroy()
+
+    def make_funcs(self, serial_rebuild: bool):
+        """(prestep, env_force, env_finish) Taichi funcs for the solver:
+
+        ``prestep(bc, active, sidx)`` before a step's forces (``active``: the step runs; ``sidx``
+        its index in the launch) (the contact lists' rebuild when one is due);
+        ``env_force(i, xi, xpi, bc, bp) -> (fx, fy, fz, f_normal)`` N on mass i;
+        ``env_finish(i, xi, xnew, fn, T2) -> xnew``: dry friction on the prediction, and the
+        check that triggers the next rebuild."""
+        import taichi as ti
+
+        R = self.model.real
+        sup_force, friction = self.supports.make_funcs()
+        has_sup = self.supports.active
+        has_contacts = self.has_contacts
+        if has_contacts:
+            rebuild, contact_force, check_moved = self.contacts.make_funcs(serial_rebuild)
+        else:
+            rebuild = contact_force = check_moved = None
+
+        @ti.func
+        def prestep(bc, active, sidx):
+            if ti.static(has_contacts):
+                rebuild(bc, active, sidx)
+
+        @ti.func
+        def env_force(i, xi, xpi, bc, bp):
+            out = ti.Vector([0.0, 0.0, 0.0, 0.0], dt=R)
+            if ti.static(has_sup):
+                out = sup_force(i, xi, xpi)
+            if ti.static(has_contacts):
+                fc = contact_force(i, xi, xpi, bc, bp)
+                out += ti.Vector([fc[0], fc[1], fc[2], 0.0])
+            return out
+
+        @ti.func
+        def env_finish(i, xi, xnew, fn, T2):
+            out = friction(i, xi, xnew, fn, T2)
+            if ti.static(has_contacts):
+                check_moved(i, out)
+            return out
+
+        return prestep, env_force, env_finish
+
+    def energies(self, x, v=None) -> dict:
+        """Potential energies (J) of the environment at positions ``x`` (numpy)."""
+        out = self.supports.energies(x)
+        if self.has_contacts:
+            out["contacts"] = float(self.contacts.energy(x))
+        return out
+
+
+def contact_pairs_numpy(env, x):
+    """Contact pairs (i<j) of ``env`` at ``x`` (numpy; see ContactGrid.pairs_numpy)."""
+    if not env.has_contacts:
+        return np.zeros((0, 2), np.int64)
+    return env.contacts.pairs_numpy(x)
+
+
+def contact_energy(env, x) -> float:
+    return env.contacts.energy(x) if env.has_contacts else 0.0
+
+
+def make_environment(builder, model, state, dt, capacity=None):
+    """Return the device environment for the solver, or None when the scene has none."""
+    has_springs = any(k is not None for _, k, _ in builder.fastened)
+    if builder.ground is None and builder.collisions is None and not has_springs:
+        return None
+    return Environment(builder, model, state, dt, capacity=capacity)

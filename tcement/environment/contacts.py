@@ -1,0 +1,417 @@
+"""Contacts between atoms: a dense uniform grid and sorted Verlet neighbour lists, kept and
+rebuilt on the device inside the step kernels.
+
+Masses of different atoms closer than the sum of their radii repel through a visco-elastic
+buffer. Each mass gathers its contacts from its neighbour list, built from the 27 grid cells
+around its own cell and holding every mass of another atom within ``r_i + r_j + skin``, sorted by
+index: the sum runs in increasing index order, so it is bit-identical to a brute-force scan.
+
+The list stays exact while no mass has moved more than half the skin since the build. Each step
+checks that, mass by mass, on the position it has just computed, and raises a flag; the next
+step starts by rebuilding the grid and the lists (in the same kernel launch, no host round trip).
+A cell or list overflow stops the launch before any force is computed from the incomplete lists;
+the solver then grows the grid and carries on. Masses outside the grid box go to the border cells
+(correct, only slower). "Big" masses (radius over 1.5x the default, e.g. the pendulum's bob) stay
+out of the grid and are checked against every mass each step. Pairs joined by an intact cement
+link are skipped: the cement's own zone 1 repels them.
+"""
+
+import numpy as np
+import taichi as ti
+
+from .. import links as L
+from ..model import fill_field
+
+MAX_NEIGHBOURS = 32  # initial length of a mass's neighbour list (grows on overflow)
+KISSING = 12  # worst-case simultaneous contacts per mass counted in the stability bound
+
+# Slots of ContactGrid.flags (i32).
+OVERFLOW = 0  # a cell or a neighbour list overflowed at the last rebuild
+NEED_REBUILD = 1  # a mass moved more than half the skin since the last build (or none yet)
+REBUILDS = 2  # rebuilds so far
+STEPS_DONE = 3  # steps a fused parallel launch completed before an overflow stopped it
+N_FLAGS = 4
+
+
+class Collisions:
+    """Contact parameters: a (visco-elastic) buffer law, default radius m, skin m, capacity."""
+
+    def __init__(self, params, radius=None, skin=None, cell_capacity=32, broad_phase="grid"):
+        if broad_phase not in ("grid", "brute"):
+            raise ValueError(f"broad_phase must be 'grid' or 'brute' (O(N^2), for tests), got {broad_phase!r}")
+        self.broad_phase = broad_phase
+        self.params = params
+        self.stiffness = float(np.asarray(params.stiffness))
+        self.damping = float(np.asarray(getattr(params, "damping", 0.0)))
+        r = 0.5 * float(np.asarray(params.threshold)) if radius is None else float(radius)
+        if not np.isfinite(r) or r <= 0:
+            raise ValueError(f"collision radius must be > 0 m, got {radius!r}")
+        self.radius = r
+        self.skin = r if skin is None else float(skin)
+        if not np.isfinite(self.skin) or self.skin <= 0:
+            raise ValueError(f"collision skin must be > 0 m, got {skin!r}")
+        if int(cell_capacity) < 4:
+            raise ValueError("cell_capacity must be >= 4")
+        self.cell_capacity = int(cell_capacity)
+
+    def stiffness_bound(self, builder):
+        n = builder.mass_count
+        return np.full(n, KISSING * self.stiffness), np.full(n, KISSING * self.damping)
+
+
+def _field(fb, dtype, n, vec=0):
+    f = ti.Vector.field(vec, dtype=dtype) if vec else ti.field(dtype=dtype)
+    fb.dense(ti.i, max(int(n), 1)).place(f)
+    return f
+
+
+def collide_mask(builder) -> np.ndarray:
+    """Masses that take part in contacts: all but the ground's own mass."""
+    m = np.ones(builder.mass_count, bool)
+    if builder.ground is not None:
+        m[builder.ground.mass_id] = False
+    return m
+
+
+class ContactGrid:
+    """Device side of the contacts of one model: grid, neighbour lists, flags and force funcs.
+    ``capacity``: entries per grid cell (the neighbour lists get capacity/32 x 32)."""
+
+    def __init__(self, builder, model, state, dt, capacity=None):
+        c = builder.collisions
+        n = model.n
+        R = model.real
+        self.builder = builder
+        self.model = model
+        self.state = state
+        self.params_law = c
+        radius = builder.radii(c.radius)
+        self.radius_np = radius
+        mask = collide_mask(builder)
+        self.collide_np = mask
+        big = mask & (radius > 1.5 * c.radius)
+        self.big_np = np.nonzero(big)[0]
+        self.nbig = len(self.big_np)
+        small = mask & ~big
+        pos = builder.positions()
+        rmax = float(radius[small].max()) if small.any() else c.radius
+        cell = 2.0 * rmax + c.skin
+        lo = pos.min(0) - 4 * cell
+        hi = pos.max(0) + 4 * cell
+        if builder.ground is not None:
+            lo[2] = min(lo[2], builder.ground.height - 2 * cell)
+        dims = np.maximum(np.ceil((hi - lo) / cell).astype(np.int64), 1)
+        while np.prod(dims) > 4_000_000:
+            cell *= 1.25
+            dims = np.maximum(np.ceil((hi - lo) / cell).astype(np.int64), 1)
+        self.cell, self.origin, self.dims = cell, lo, dims
+        self.capacity = int(capacity or c.cell_capacity)
+        self.list_capacity = int(capacity // 32 * MAX_NEIGHBOURS) if capacity else MAX_NEIGHBOURS
+        self.ncell = int(np.prod(dims))
+
+        fb = ti.FieldsBuilder()
+        self.radius = _field(fb, R, n)
+        self.collide = _field(fb, ti.i32, n)
+        self.is_big = _field(fb, ti.i32, n)
+        self.big_list = _field(fb, ti.i32, max(self.nbig, 1))
+        # contact k, z; (skin/2)^2; cell size; origin (3); skin; 1/dt
+        self.params = _field(fb, R, 16)
+        self.build_pos = _field(fb, R, n, 3)
+        self.nbr_list = _field(fb, ti.i32, n * self.list_capacity)
+        # per list entry: the cement link joining the pair (-1 none, -2 several: scan them)
+        self.nbr_cement = _field(fb, ti.i32, n * self.list_capacity if model.has_cement else 1)
+        self.nbr_count = _field(fb, ti.i32, n)
+        self.cell_count = _field(fb, ti.i32, self.ncell)
+        self.cell_items = _field(fb, ti.i32, self.ncell * self.capacity)
+        self.flags = _field(fb, ti.i32, N_FLAGS)
+        self._tree = fb.finalize()
+
+        fill_field(self.radius, radius, n)
+        fill_field(self.collide, mask.astype(np.int32), n)
+        fill_field(self.is_big, big.astype(np.int32), n)
+        if self.nbig:
+            fill_field(self.big_list, self.big_np.astype(np.int32), self.nbig)
+        p = np.zeros(16)
+        p[0:2] = c.stiffness, c.damping
+        p[2] = (0.5 * c.skin) ** 2
+        p[3] = cell
+        p[4:7] = lo
+        p[7] = c.skin
+        p[8] = 1.0 / dt
+        fill_field(self.params, p, 16)
+        self.reset()
+
+    # ------------------------------------------------------------------ host side
+    def request_rebuild(self) -> None:
+        """Make the next step rebuild the grid and lists (after positions were set from the host)."""
+        self.flags[NEED_REBUILD] = 1
+
+    def reset(self) -> None:
+        """Back to the state of a new grid: no rebuild counted yet, one due."""
+        fill_field(self.flags, np.array([0, 1, 0, 0], np.int32), N_FLAGS)
+
+    @property
+    def rebuilds(self) -> int:
+        """Grid and neighbour-list rebuilds so far."""
+        return int(self.flags[REBUILDS])
+
+    def destroy(self):
+        if self._tree is not None:
+            self._tree.destroy()
+            self._tree = None
+
+    # ------------------------------------------------------------------ device side
+    def make_funcs(self, serial_rebuild: bool):
+        """Taichi funcs for the solver's kernels:
+
+        ``rebuild(bx, active, sidx)``: rebuild the grid and lists from buffer ``bx`` when
+        ``active`` (this step runs) and NEED_REBUILD is set; an overflow records ``sidx`` (the
+        step's index in the launch) in STEPS_DONE.
+        With ``serial_rebuild`` its loops run one after another on one thread (the caller puts
+        it under a top-level ``if``: a CPU rebuild is rare and this avoids paying a thread-pool
+        dispatch for each of its loops at every step); otherwise each loop is a parallel loop
+        whose body checks the flag (GPUs).
+        ``force(i, xi, xpi, bc, bp)``: the contact force on mass i (N).
+        ``check_moved(i, xnew)``: raise NEED_REBUILD when mass i ends the step more than half the
+        skin away from where the lists were built.
+        """
+        n = self.model.n
+        R = self.model.real
+        cap, ncap, ncell = self.capacity, self.list_capacity, self.ncell
+        nx, ny, nz = (int(v) for v in self.dims)
+        params, collide, is_big, radius = self.params, self.collide, self.is_big, self.radius
+        cell_count, cell_items, build_pos = self.cell_count, self.cell_items, self.build_pos
+        nbr_list, nbr_count, flags = self.nbr_list, self.nbr_count, self.flags
+        nbr_cement = self.nbr_cement
+        big_list, nbig = self.big_list, self.nbig
+        M, S = self.model, self.state
+        atom = M.mass_atom
+        start, e_nbr, e_type, e_link = M.csr_start, M.entry_nbr, M.entry_type, M.entry_link
+        lstate = S.link_state
+        X = S.X
+        has_cement = M.has_cement
+        damped = self.params_law.damping > 0
+        brute = self.params_law.broad_phase == "brute"
+        guarded = not serial_rebuild
+
+        @ti.func
+        def cell_of(p):
+            inv = 1.0 / params[3]
+            cx = ti.cast(ti.floor((p[0] - params[4]) * inv), ti.i32)
+            cy = ti.cast(ti.floor((p[1] - params[5]) * inv), ti.i32)
+            cz = ti.cast(ti.floor((p[2] - params[6]) * inv), ti.i32)
+            return ti.Vector([ti.max(0, ti.min(nx - 1, cx)), ti.max(0, ti.min(ny - 1, cy)),
+                              ti.max(0, ti.min(nz - 1, cz))])
+
+        @ti.func
+        def sort_slice(arr: ti.template(), base, m):
+            """Insertion sort of arr[base : base + m] (short lists: cells, neighbour lists)."""
+            for a in range(1, m):
+                v = arr[base + a]
+                b = a - 1
+                while b >= 0:
+                    if arr[base + b] > v:
+                        arr[base + b + 1] = arr[base + b]
+                        b -= 1
+                    else:
+                        break
+                arr[base + b + 1] = v
+
+        @ti.func
+        def on(active):
+            """Work to do in the guarded (parallel) form: this step runs, a rebuild is due and
+            none failed."""
+            ok = True
+            if ti.static(guarded):
+                ok = active and flags[NEED_REBUILD] != 0 and flags[OVERFLOW] == 0
+            return ok
+
+        @ti.func
+        def rebuild_loops(bx, active, sidx):
+            for c in range(ncell):
+                if on(active):
+                    cell_count[c] = 0
+            for i in range(n):
+                if on(active):
+                    build_pos[i] = X[bx, i]
+                    if collide[i] != 0 and is_big[i] == 0:
+                        cc = cell_of(X[bx, i])
+                        c = (cc[0] * ny + cc[1]) * nz + cc[2]
+                        slot = ti.atomic_add(cell_count[c], 1)
+                        if slot < cap:
+                            cell_items[c * cap + slot] = i
+                        else:
+                            flags[OVERFLOW] = 1
+                            flags[STEPS_DONE] = sidx
+            for c in range(ncell):
+                if on(active):
+                    sort_slice(cell_items, c * cap, ti.min(cell_count[c], cap))  # determinism
+            for i in range(n):
+                if on(active):
+                    cnt = 0
+                    if collide[i] != 0 and is_big[i] == 0:
+                        xi = X[bx, i]
+                        cc = cell_of(xi)
+                        ai = atom[i]
+                        for o in range(27):
+                            qx, qy, qz = cc[0] + o // 9 - 1, cc[1] + (o // 3) % 3 - 1, cc[2] + o % 3 - 1
+                            if qx >= 0 and qx < nx and qy >= 0 and qy < ny and qz >= 0 and qz < nz:
+                                c = (qx * ny + qy) * nz + qz
+                                m = ti.min(cell_count[c], cap)
+                                for s in range(m):
+                                    j = cell_items[c * cap + s]
+                                    if j != i and atom[j] != ai:
+                                        dx = xi - X[bx, j]
+                                        rr = radius[i] + radius[j] + params[7]
+                                        if dx.dot(dx) < rr * rr:
+                                            if cnt < ncap:
+                                                nbr_list[i * ncap + cnt] = j
+                                            cnt += 1
+                        if cnt > ncap:
+                            flags[OVERFLOW] = 1
+                            flags[STEPS_DONE] = sidx
+                            cnt = ncap
+                        sort_slice(nbr_list, i * ncap, cnt)
+                        if ti.static(has_cement):
+                            for a in range(cnt):
+                                j = nbr_list[i * ncap + a]
+                                cl = -1
+                                for e in range(start[i], start[i + 1]):
+                                    if e_nbr[e] == j and e_type[e] == L.CEMENT:
+                                        cl = e_link[e] if cl == -1 else -2
+                                nbr_cement[i * ncap + a] = cl
+                    nbr_count[i] = cnt
+            for _ in range(1):
+                if on(active):
+                    flags[REBUILDS] += 1
+                    flags[NEED_REBUILD] = 0
+
+        @ti.func
+        def rebuild(bx, active, sidx):
+            if ti.static(brute):
+                pass
+            elif ti.static(serial_rebuild):
+                if active and flags[NEED_REBUILD] != 0:
+                    rebuild_loops(bx, active, sidx)
+            else:
+                rebuild_loops(bx, active, sidx)
+
+        @ti.func
+        def is_contact(i, j, xi, bc):
+            """True when j touches i: other atom, closer than r_i + r_j, no intact cement."""
+            ok = False
+            if j != i and atom[j] != atom[i] and collide[j] != 0:
+                dx = xi - X[bc, j]
+                rr = radius[i] + radius[j]
+                if dx.dot(dx) < rr * rr:
+                    ok = True
+                    if ti.static(has_cement):
+                        for e in range(start[i], start[i + 1]):
+                            if e_nbr[e] == j and e_type[e] == L.CEMENT:
+                                if lstate[e_link[e]] == 0:
+                                    ok = False
+            return ok
+
+        @ti.func
+        def is_listed_contact(i, a, j, xi, bc):
+            """is_contact for entry a of i's list (another atom's collider by construction), with
+            the joining cement link looked up at the list's build."""
+            dx = xi - X[bc, j]
+            rr = radius[i] + radius[j]
+            ok = dx.dot(dx) < rr * rr
+            if ti.static(has_cement):
+                if ok:
+                    cl = nbr_cement[a]
+                    if cl >= 0:
+                        ok = lstate[cl] != 0
+                    elif cl == -2:
+                        for e in range(start[i], start[i + 1]):
+                            if e_nbr[e] == j and e_type[e] == L.CEMENT:
+                                if lstate[e_link[e]] == 0:
+                                    ok = False
+            return ok
+
+        @ti.func
+        def pair_force(i, j, xi, xpi, bc, bp):
+            dx = xi - X[bc, j]
+            d = ti.sqrt(dx.dot(dx))
+            rr = radius[i] + radius[j]
+            fs = params[0] * (rr - d)
+            if ti.static(damped):
+                dpx = xpi - X[bp, j]
+                fs -= params[1] * (d - ti.sqrt(dpx.dot(dpx))) * params[8]
+            out = ti.Vector([0.0, 0.0, 0.0], dt=R)
+            if d > 0.0:
+                out = (fs / d) * dx
+            return out
+
+        @ti.func
+        def force(i, xi, xpi, bc, bp):
+            f = ti.Vector([0.0, 0.0, 0.0], dt=R)
+            if collide[i] != 0:
+                # Summed in increasing index order of the other mass (the list is sorted), so
+                # the sum is bit-identical to a brute-force scan over all masses. Big masses
+                # (the bob) are checked every step.
+                if ti.static(brute):
+                    for j in range(n):
+                        if is_contact(i, j, xi, bc):
+                            f += pair_force(i, j, xi, xpi, bc, bp)
+                elif is_big[i] != 0:
+                    for j in range(n):
+                        if is_contact(i, j, xi, bc):
+                            f += pair_force(i, j, xi, xpi, bc, bp)
+                else:
+                    base = i * ncap
+                    for a in range(nbr_count[i]):
+                        j = nbr_list[base + a]
+                        if is_listed_contact(i, base + a, j, xi, bc):
+                            f += pair_force(i, j, xi, xpi, bc, bp)
+                    for bb in range(nbig):
+                        j = big_list[bb]
+                        if is_contact(i, j, xi, bc):
+                            f += pair_force(i, j, xi, xpi, bc, bp)
+            return f
+
+        @ti.func
+        def check_moved(i, xnew):
+            if ti.static(not brute):
+                if collide[i] != 0 and is_big[i] == 0:
+                    if (xnew - build_pos[i]).norm_sqr() > params[2]:
+                        flags[NEED_REBUILD] = 1
+
+        return rebuild, force, check_moved
+
+    # ------------------------------------------------------------------ numpy side
+    def pairs_numpy(self, x) -> np.ndarray:
+        """Contact pairs (i<j) at ``x`` by a KD-tree search: different atoms, closer than
+        r_i + r_j, both colliding, not joined by an intact cement link. For tests and energy."""
+        from ..cement import pairs_within
+
+        r = self.radius_np
+        idx = np.nonzero(self.collide_np)[0]
+        if len(idx) < 2:
+            return np.zeros((0, 2), np.int64)
+        p = idx[pairs_within(x[idx], 2.0 * r[idx].max())]
+        if not len(p):
+            return p
+        atom = self.model.np["atom"]
+        d = np.linalg.norm(x[p[:, 0]] - x[p[:, 1]], axis=1)
+        keep = (atom[p[:, 0]] != atom[p[:, 1]]) & (d < r[p[:, 0]] + r[p[:, 1]])
+        p = p[keep]
+        t = self.model.links
+        if t.count and np.any(t.type == L.CEMENT) and len(p):
+            st = self.state.link_state.to_numpy()[: t.count]
+            cem = (t.type == L.CEMENT) & (st == 0)
+            bonded = {(int(a), int(b)) for a, b in t.pairs[cem]}
+            keep = np.array([(int(a), int(b)) not in bonded for a, b in p], dtype=bool)
+            p = p[keep]
+        return p
+
+    def energy(self, x) -> float:
+        """Elastic energy (J) of the contacts at ``x``."""
+        p = self.pairs_numpy(x)
+        if not len(p):
+            return 0.0
+        r = self.radius_np
+        d = np.linalg.norm(x[p[:, 0]] - x[p[:, 1]], axis=1)
+        return 0.5 * self.params_law.stiffness * float(np.sum((r[p[:, 0]] + r[p[:, 1]] - d) ** 2))

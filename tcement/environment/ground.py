@@ -1,0 +1,175 @@
+"""Ground plane, dry friction and foundation springs: what holds objects up from below.
+
+Ground (Luciani & Godard 1997, section 4.2): one fixed mass underneath, in practice the plane
+``z = height``. A mass whose height above the plane is below its radius is pushed up by a
+visco-elastic bumper ``f_n = max(0, -k h - z v_z)`` (h < 0 the penetration). Dry friction acts
+in the plane: the tangential force needed to stop the mass within the step is applied when it
+stays under ``static * f_n`` (sticking, no creep at all); otherwise the mass slides with
+``kinetic * f_n`` against its motion. Foundations fastened with a stiffness are visco-elastic
+springs from each mass to the point where it was fastened.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import taichi as ti
+
+from ..model import fill_field
+
+
+@dataclass(frozen=True)
+class DryFriction:
+    """Dry friction coefficients (dimensionless): stick below ``static`` * N, slide with ``kinetic`` * N."""
+
+    static: float = 0.6
+    kinetic: float = 0.5
+
+    def __post_init__(self):
+        for name in ("static", "kinetic"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
+                raise ValueError(f"DryFriction.{name} must be a finite number >= 0, got {v!r}")
+        if self.kinetic > self.static:
+            raise ValueError(f"DryFriction: kinetic ({self.kinetic}) must not exceed static ({self.static})")
+
+
+class Ground:
+    """Ground plane parameters: height m, stiffness N/m, damping N*s/m, friction, radius m."""
+
+    def __init__(self, height=0.0, stiffness=1e4, damping=1.0, friction=None, radius=None):
+        for name, v in (("height", height), ("stiffness", stiffness), ("damping", damping)):
+            if not isinstance(v, (int, float)) or not np.isfinite(v):
+                raise ValueError(f"ground {name} must be a finite number, got {v!r}")
+        if stiffness <= 0 or damping < 0:
+            raise ValueError(f"ground stiffness must be > 0 and damping >= 0, got {stiffness!r}, {damping!r}")
+        if friction is not None and not isinstance(friction, DryFriction):
+            raise ValueError("ground friction must be tc.DryFriction(...) or None")
+        if radius is not None and (not np.isfinite(radius) or radius < 0):
+            raise ValueError(f"ground radius must be >= 0 m, got {radius!r}")
+        self.height = float(height)
+        self.stiffness = float(stiffness)
+        self.damping = float(damping)
+        self.friction = friction
+        self.radius = radius
+        self.mass_id = -1
+
+    def stiffness_bound(self, builder):
+        n = builder.mass_count
+        return np.full(n, self.stiffness), np.full(n, self.damping)
+
+
+def _field(fb, dtype, n, vec=0):
+    f = ti.Vector.field(vec, dtype=dtype) if vec else ti.field(dtype=dtype)
+    fb.dense(ti.i, max(int(n), 1)).place(f)
+    return f
+
+
+class Supports:
+    """Device side of the ground bumper, its dry friction and the foundation springs."""
+
+    def __init__(self, builder, model, dt, default_radius: float):
+        g = builder.ground
+        n = model.n
+        R = model.real
+        self.builder = builder
+        self.model = model
+        self.has_ground = g is not None
+        self.has_friction = bool(g is not None and g.friction is not None and g.friction.static > 0)
+        springs = [(ids, k, z) for ids, k, z in builder.fastened if k is not None]
+        self.has_anchor = bool(springs)
+        self.active = self.has_ground or self.has_anchor
+        radius = builder.radii(default_radius)
+        self.ground_radius_np = np.zeros(n)
+        if g is not None:
+            self.ground_radius_np = radius.copy() if g.radius is None else np.full(n, g.radius)
+        fb = ti.FieldsBuilder()
+        self.ground_radius = _field(fb, R, n if self.has_ground else 1)
+        m = n if self.has_anchor else 1
+        self.anchor_k = _field(fb, R, m)
+        self.anchor_z = _field(fb, R, m)
+        self.anchor_pos = _field(fb, R, m, 3)
+        self.params = _field(fb, R, 8)  # height, k, z, mu_s, mu_k, 1/dt
+        self._tree = fb.finalize()
+        if self.has_ground:
+            fill_field(self.ground_radius, self.ground_radius_np, n)
+        if self.has_anchor:
+            ak, az, ap = np.zeros(n), np.zeros(n), np.zeros((n, 3))
+            pos = builder.positions()
+            for ids, k, z in springs:
+                ak[ids] = k
+                az[ids] = z
+                ap[ids] = pos[ids]
+            fill_field(self.anchor_k, ak, n)
+            fill_field(self.anchor_z, az, n)
+            fill_field(self.anchor_pos, ap, n)
+            self.anchor_np = (ak, az, ap)
+        p = np.zeros(8)
+        if g is not None:
+            p[0:3] = g.height, g.stiffness, g.damping
+            if g.friction is not None:
+                p[3:5] = g.friction.static, g.friction.kinetic
+        p[5] = 1.0 / dt
+        fill_field(self.params, p, 8)
+
+    def destroy(self):
+        if self._tree is not None:
+            self._tree.destroy()
+            self._tree = None
+
+    def make_funcs(self):
+        """(force, friction) Taichi funcs: ``force(i, xi, xpi) -> (fx, fy, fz, f_normal)`` N and
+        ``friction(i, xi, xnew, fn, T2) -> xnew`` with the friction applied to the prediction."""
+        R = self.model.real
+        params, gradius = self.params, self.ground_radius
+        ak, az, apos = self.anchor_k, self.anchor_z, self.anchor_pos
+        has_ground, has_friction, has_anchor = self.has_ground, self.has_friction, self.has_anchor
+        mass_inv = self.model.mass_inv
+
+        @ti.func
+        def force(i, xi, xpi):
+            f = ti.Vector([0.0, 0.0, 0.0], dt=R)
+            fn = ti.cast(0.0, R)
+            inv_t = params[5]
+            if ti.static(has_ground):
+                h = xi[2] - (params[0] + gradius[i])
+                if h < 0.0:
+                    vz = (xi[2] - xpi[2]) * inv_t
+                    fn = ti.max(-params[1] * h - params[2] * vz, 0.0)
+                    f[2] += fn
+            if ti.static(has_anchor):
+                f += -ak[i] * (xi - apos[i]) - az[i] * (xi - xpi) * inv_t
+            return ti.Vector([f[0], f[1], f[2], fn])
+
+        @ti.func
+        def friction(i, xi, xnew, fn, T2):
+            out = xnew
+            if ti.static(has_friction):
+                if fn > 0.0:
+                    tx = xnew[0] - xi[0]
+                    ty = xnew[1] - xi[1]
+                    tn = ti.sqrt(tx * tx + ty * ty)
+                    need = tn / (T2 * mass_inv[i])  # tangential force that stops it this step
+                    if need <= params[3] * fn:
+                        out[0] = xi[0]
+                        out[1] = xi[1]
+                    else:
+                        s = params[4] * fn * mass_inv[i] * T2 / tn
+                        out[0] = xnew[0] - s * tx
+                        out[1] = xnew[1] - s * ty
+            return out
+
+        return force, friction
+
+    def energies(self, x) -> dict:
+        """Potential energies (J) of the ground bumper and the foundation springs at ``x``."""
+        out = {}
+        fixed = self.model.np["fixed"]
+        if self.has_ground:
+            g = self.builder.ground
+            h = x[:, 2] - (g.height + self.ground_radius_np)
+            pen = np.where((h < 0) & ~fixed, h, 0.0)
+            out["ground"] = 0.5 * g.stiffness * float(np.sum(pen ** 2))
+        if self.has_anchor:
+            ak, az, ap = self.anchor_np
+            out["foundations"] = 0.5 * float(np.sum(ak * np.sum((x - ap) ** 2, axis=1)))
+        return out

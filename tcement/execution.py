@@ -1,0 +1,186 @@
+"""How a scene's steps execute on the CPU: serial (one thread, many steps per kernel launch, no
+thread-pool dispatch) or parallel (each step a parallel loop over the masses).
+
+On Taichi's CPU backend every parallel loop pays a fixed dispatch cost (tens of microseconds on
+the machines we measured), which is more than a whole step of the paper's scenes; large scenes
+still gain from several cores. Unless the caller forces a choice, :func:`make_solver` times both
+on the scene's own kernels for a few launches and keeps the faster, so the choice is a
+measurement, never a guess. Both give the same bits (forces are gathered in a fixed order), so
+the choice changes speed only. On a GPU loops always stay parallel.
+"""
+
+from __future__ import annotations
+
+import time
+
+
+EXECUTIONS = ("auto", "serial", "parallel")
+#: Wall time (s) each candidate is timed for at finalize, after its compile.
+MEASURE_S = 0.03
+
+
+def _snapshot(state) -> dict:
+    return {"X": state.X.to_numpy(), "link_state": state.link_state.to_numpy(),
+            "link_break_step": state.link_break_step.to_numpy(),
+            "link_break_pos": state.link_break_pos.to_numpy(),
+            "blowup": int(state.blowup[None]), "cur": state.cur, "step": state.step}
+
+
+def _restore(state, snap: dict) -> None:
+    for name in ("X", "link_state", "link_break_step", "link_break_pos"):
+        getattr(state, name).from_numpy(snap[name])
+    state.blowup[None] = snap["blowup"]
+    state.cur, state.step = snap["cur"], snap["step"]
+    state.dirty = True
+
+
+def _time_per_step(solver, state, snap, unit: int) -> float:
+    """Seconds per step of ``solver`` from the state ``snap`` (compiled first; best of 3)."""
+    solver.advance(unit)  # compile
+    _restore(state, snap)
+    best = float("inf")
+    reps = 1
+    t0 = time.perf_counter()
+    solver.advance(unit)
+    one = max(time.perf_counter() - t0, 1e-7)
+    reps = max(1, int(MEASURE_S / 3 / one))
+    for _ in range(3):
+        _restore(state, snap)
+        solver._prepare()
+        t0 = time.perf_counter()
+        solver.advance(unit * reps)
+        best = min(best, (time.perf_counter() - t0) / (unit * reps))
+    return best
+
+
+_DISPATCH: dict = {}
+
+
+def dispatch_cost() -> float:
+    """Seconds one parallel loop costs on this CPU beyond its work: a kernel of 8 near-empty
+    parallel loops over 1,024 elements against an empty kernel (best of 5; measured once per
+    Taichi runtime)."""
+    import taichi as ti
+
+    from . import runtime
+
+    key = runtime.generation()
+    if key in _DISPATCH:
+        return _DISPATCH[key]
+    probe = ti.field(ti.i32, shape=1024)
+
+    @ti.kernel
+    def loops8():
+        for _ in ti.static(range(8)):
+            for i in range(1024):
+                probe[i] += 1
+
+    @ti.kernel
+    def empty():
+        pass
+
+    def best(k, reps=40):
+        k()
+        out = float("inf")
+        for _ in range(5):
+            t0 = time.perf_counter()
+            for _ in range(reps):
+                k()
+            out = min(out, (time.perf_counter() - t0) / reps)
+        return out
+
+    c = max(0.0, (best(loops8) - best(empty)) / 8)
+    _DISPATCH[key] = c
+    return c
+
+
+def _reset(solver) -> None:
+    """Forget the measurement: launch counters and the contact grid's state."""
+    for k in solver.launches:
+        solver.launches[k] = 0
+    if solver.contacts is not None:
+        solver.contacts.reset()
+
+
+def make_solver(model, state, dt, substeps, builder, arch="cpu", threads=None, execution="auto"):
+    """Build the solver of a finalized scene and say how it executes. ``execution``: "auto"
+    (``threads=1`` means serial, ``threads>=2`` parallel, otherwise timed), "serial" or
+    "parallel". Returns ``(solver, info)``; info holds ``mode``, ``reason``, ``threads`` and,
+    when timed, ``serial_us_per_step`` and ``parallel_us_per_step``. The state is left exactly
+    as it was given."""
+    from .solver import Solver
+
+    if execution not in EXECUTIONS:
+        raise ValueError(f"execution must be one of {EXECUTIONS}, got {execution!r}")
+    gpu = arch != "cpu"
+    info = {"mode": None, "reason": None, "threads": threads, "arch": arch}
+
+    def build(mode):
+        return Solver(model, state, dt, substeps=substeps, builder=builder, execution=mode, gpu=gpu)
+
+    if gpu:
+        if execution == "serial":
+            raise ValueError("execution 'serial' is for the CPU; on a GPU the loops stay parallel")
+        info.update(mode="parallel", reason=f"arch {arch}: GPU loops are parallel")
+        return build("parallel"), info
+    if execution != "auto":
+        info.update(mode=execution, reason="requested")
+        return build(execution), info
+    if threads == 1:
+        info.update(mode="serial", reason="threads=1: a parallel loop on one thread only adds its dispatch cost")
+        return build("serial"), info
+    if threads is not None:
+        info.update(mode="parallel", reason=f"threads={threads} requested")
+        return build("parallel"), info
+    snap = _snapshot(state)
+    fused = max(1, int(substeps))
+    ser = build("serial")
+    t_ser = _time_per_step(ser, state, snap, fused)
+    _restore(state, snap)
+    info["serial_us_per_step"] = round(t_ser * 1e6, 2)
+    cores = runtime_threads()
+    c = dispatch_cost()
+    info["dispatch_us_per_loop"] = round(c * 1e6, 2)
+    if t_ser * (1.0 - 1.0 / cores) <= c:
+        # A parallel step has at least one parallel loop over the masses: even with a perfect
+        # split of the work over the cores it costs t_ser / cores + c >= t_ser.
+        info.update(mode="serial", reason=f"measured: a serial step takes {t_ser * 1e6:.1f} us; a parallel one "
+                                          f"cannot beat {t_ser * 1e6 / cores:.1f} us of work on {cores} cores "
+                                          f"+ {c * 1e6:.1f} us of loop dispatch")
+        _reset(ser)
+        return ser, info
+    par = build("parallel")
+    t_par = _time_per_step(par, state, snap, fused)
+    _restore(state, snap)
+    info["parallel_us_per_step"] = round(t_par * 1e6, 2)
+    if t_ser <= t_par:
+        keep, drop = ser, par
+        info.update(mode="serial", reason=f"measured: serial {t_ser * 1e6:.1f} us/step against parallel "
+                                          f"{t_par * 1e6:.1f}")
+    else:
+        keep, drop = par, ser
+        info.update(mode="parallel", reason=f"measured: parallel {t_par * 1e6:.1f} us/step against serial "
+                                            f"{t_ser * 1e6:.1f}")
+    drop.destroy()
+    _reset(keep)
+    return keep, info
+
+
+def runtime_threads() -> int:
+    """CPU threads Taichi's parallel loops use in the current runtime."""
+    import os
+
+    from . import runtime
+
+    cur = runtime.current()
+    if cur is not None and cur[1]:
+        return int(cur[1])
+    return max(1, os.cpu_count() or 1)
+
+
+def describe(info: dict) -> str:
+    """One line: ``serial (measured: ...)``."""
+    return f"{info['mode']} ({info['reason']})"
+
+
+__all__ = ["EXECUTIONS", "make_solver", "describe"]
