@@ -49,5 +49,5 @@ simulation:
 output:
   fps: 25
   resolution: [1280, 720]
-  camera: {position: [-0.6, -0.7, 0.4], lookat: [0.04, 0.04, 0.2], fov: 35}
+  camera: {direction: [-0.64, -0.74, 0.2], fov: 35}   # framed automatically from this side
   style: lines

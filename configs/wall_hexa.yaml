@@ -45,4 +45,4 @@ simulation:
   substeps: 3
 output:
   fps: 25
-  camera: {position: [-1.0, -0.35, 0.55], lookat: [0.0, 0.36, 0.14], fov: 40}
+  camera: {direction: [-1.0, -0.71, 0.41], fov: 40}   # framed automatically from this side

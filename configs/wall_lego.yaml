@@ -49,4 +49,4 @@ simulation:
   substeps: 3
 output:
   fps: 25
-  camera: {position: [0.3, -1.3, 0.5], lookat: [0.3, 0.02, 0.12], fov: 40}
+  camera: {direction: [0.0, -1.32, 0.38], fov: 40}   # framed automatically from this side

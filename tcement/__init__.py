@@ -1,13 +1,46 @@
-"""tcement: physical construction and fracture of mass-spring objects (Luciani & Godard 1997)."""
+"""tcement: physical construction and fracture of mass-spring objects (Luciani & Godard 1997).
+
+Names are imported on first use (PEP 562), so ``import tcement`` and the modules that do not
+simulate (``tcement.atoms``, ``tcement.config``, ``tcement.cli``) never import Taichi; it is
+loaded with the first engine name used (``tcement.Simulation``, ``tcement.run``, ...).
+"""
+
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-from .links import Buffer, Cement, ViscoElastic, ViscoElasticBuffer  # noqa: F401
-from .builder import SceneBuilder  # noqa: F401
-from .simulation import Simulation, SimulationBlowUp  # noqa: F401
-from .stability import UnstableTimeStep  # noqa: F401
-from .cement import Region  # noqa: F401
-from .environment import DryFriction  # noqa: F401
-from . import atoms  # noqa: F401
-from .config import load_config  # noqa: F401,E402
-from .scenes import build_scene  # noqa: F401,E402
+#: public name -> the submodule that defines it
+_NAMES = {
+    "Buffer": "links", "Cement": "links", "ViscoElastic": "links", "ViscoElasticBuffer": "links",
+    "SceneBuilder": "builder",
+    "Simulation": "simulation", "SimulationBlowUp": "simulation",
+    "UnstableTimeStep": "stability",
+    "Region": "cement",
+    "DryFriction": "environment",
+    "load_config": "config",
+    "build_scene": "scenes",
+}
+
+__all__ = ["__version__", "atoms", *_NAMES]
+
+
+def __getattr__(name: str):
+    if name in _NAMES:
+        value = getattr(importlib.import_module(f".{_NAMES[name]}", __name__), name)
+    elif not name.startswith("__"):
+        try:  # a submodule: tcement.atoms, tcement.run, ...
+            value = importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as e:
+            if e.name != f"{__name__}.{name}":
+                raise
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -39,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
     p.add_argument("--version", action="version", version=f"tcement {__version__}")
+    p.add_argument("-v", "--verbose", action="store_true", help="also show Taichi's version banner (on stderr)")
     sub = p.add_subparsers(dest="cmd", metavar="COMMAND", parser_class=_Parser)
     v = sub.add_parser("validate", help="check a config (schema, groups, time-step stability) without running",
                        description="Validate CONFIG: the schema, the scene it builds and the stability bound of "
@@ -63,6 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--frame", type=float, metavar="T", help="stop at T s after the release and write one still PNG")
     r.add_argument("--arch", choices=("cpu", "vulkan", "cuda"), help="Taichi backend (default: simulation.arch)")
     r.add_argument("--quiet", action="store_true", help="no progress bar and no summary line")
+    r.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                   help="also show Taichi's version banner (on stderr)")
     a = sub.add_parser("atoms", help="print the atom catalogue (masses, links, lengths)",
                        description="The atoms of tcement.atoms: masses, links, distinct rest lengths.")
     a.add_argument("--json", action="store_true", help="JSON instead of a table")
@@ -169,6 +172,25 @@ def cmd_bench(ns) -> int:
     return int(bench.main(list(ns.args)) or 0)
 
 
+def _taichi_messages(verbose: bool, simulates: bool) -> None:
+    """Keep Taichi off stdout, which carries only tcement's own output (JSON, tables, summaries).
+
+    Taichi prints a version banner on stdout when it is imported: switched off here
+    (``ENABLE_TAICHI_HEADER_PRINT``, honoured by Taichi and inherited by subprocesses); with
+    ``--verbose`` the commands that simulate print it on stderr. Taichi's ``ti.init`` line goes to
+    stderr (tcement.runtime); its C++ log writes to stderr already."""
+    os.environ["ENABLE_TAICHI_HEADER_PRINT"] = "0"
+    if verbose and simulates:
+        import contextlib
+
+        import taichi._lib.utils as ti_utils  # (not under a redirected stdout: Taichi would then buffer prints)
+
+        header = getattr(ti_utils, "_print_taichi_header", None)
+        if header is not None:
+            with contextlib.redirect_stdout(sys.stderr):
+                header()
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
@@ -180,17 +202,17 @@ def main(argv=None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     debug = os.environ.get("TCEMENT_DEBUG", "") not in ("", "0")
+    _taichi_messages(ns.verbose, simulates=ns.cmd in ("run", "bench"))
     import yaml
 
     from .config import ConfigError
-    from .run import OutputExists
 
     try:
         return {"validate": cmd_validate, "run": cmd_run, "atoms": cmd_atoms, "bench": cmd_bench}[ns.cmd](ns)
     except KeyboardInterrupt as e:  # RunInterrupted says where the checkpoint is
         _err(str(e) or "interrupted")
         return 130
-    except (ConfigError, OutputExists, FileNotFoundError, IsADirectoryError, yaml.YAMLError) as e:
+    except (ConfigError, FileExistsError, FileNotFoundError, IsADirectoryError, yaml.YAMLError) as e:
         if debug:
             raise
         _err(e)

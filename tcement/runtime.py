@@ -6,7 +6,9 @@ simulations built before it; :func:`generation` lets them notice.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 
 import taichi as ti
 
@@ -42,7 +44,8 @@ def ensure(arch: str = "cpu", threads: int | None = None, debug: bool = False) -
     # kernels and measured no faster here (bench core, 2 threads); opt back in with
     # TCEMENT_TI_ADVANCED_OPT=1.
     kwargs["advanced_optimization"] = os.environ.get("TCEMENT_TI_ADVANCED_OPT", "") == "1"
-    ti.init(**kwargs)
+    with contextlib.redirect_stdout(sys.stderr):  # its "Starting on arch" line; stdout is the caller's
+        ti.init(**kwargs)
     got = ti.lang.impl.current_cfg().arch
     if arch != "gpu" and got != getattr(ti, _ARCHS[arch]):
         ti.reset()

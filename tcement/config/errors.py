@@ -66,8 +66,8 @@ def _allowed(loc, err) -> str:
         if cls is not None:
             return "allowed keys: " + ", ".join(cls.model_fields)
         return ""
-    if t == "literal_error" and "expected" in ctx:
-        return f"allowed: {ctx['expected']}"
+    if t == "literal_error" and "expected" in ctx and _literal_values(loc) is not None:
+        return f"allowed: {ctx['expected']}"  # (a field that also takes other types: its description)
     key = tuple(loc)
     while key and isinstance(key[-1], int):  # an item of a list or vector: the field's description
         key = key[:-1]
@@ -78,6 +78,31 @@ def _allowed(loc, err) -> str:
         if d:
             return f"expected {d}"
     return ""
+
+
+def _literal_values(loc) -> tuple | None:
+    """The values of the field at ``loc`` when its type is one ``Literal[...]`` (else None)."""
+    import typing
+
+    key = tuple(loc)
+    cls = _model_at(key[:-1]) if key else None
+    if cls is None or not isinstance(key[-1], str) or key[-1] not in cls.model_fields:
+        return None
+    ann = cls.model_fields[key[-1]].annotation
+    if typing.get_origin(ann) is typing.Literal:
+        return typing.get_args(ann)
+    return None
+
+
+def _did_you_mean(loc, got) -> str:
+    """``; did you mean 'cube'?`` for a string close to one allowed value of a Literal field."""
+    import difflib
+
+    values = _literal_values(loc)
+    if not values or not isinstance(got, str):
+        return ""
+    close = difflib.get_close_matches(got, [str(v) for v in values], n=1, cutoff=0.75)
+    return f"; did you mean {close[0]!r}?" if close else ""
 
 
 def _short(v) -> str:
@@ -120,6 +145,14 @@ def format_validation_error(exc: ValidationError, source: str, lines: dict, over
     msgs = []
     seen = set()
     first_line = None
+    # A value of a union field (a name or a vector) that is not a name is reported by its other
+    # branch: a list of the wrong length is not "an unknown value".
+    def other_branch(e):
+        loc = _key_loc(tuple(e.get("loc", ())), data)
+        return (e.get("type") == "literal_error" and not isinstance(e.get("input"), str)
+                and _literal_values(loc) is None)
+
+    errs = [e for e in errs if not other_branch(e)] or errs
     for e in errs:
         loc = _key_loc(tuple(e.get("loc", ())), data)
         t = e.get("type", "")
@@ -140,12 +173,21 @@ def format_validation_error(exc: ValidationError, source: str, lines: dict, over
             text = f"{path}: too few items, item {loc[-1]} is missing"
         elif t == "missing":
             text = f"{path}: required key missing"
+        elif t == "literal_error":  # pydantic's message is the allowed list: said once, after the value
+            text = f"{path}: unknown value {_short(e.get('input'))}"
+        elif t == "value_error" and isinstance(e.get("input"), dict):
+            text = f"{path}: {msg}"  # a check across a section's keys: its message names the values
+        elif re.search(r"\bgot\b", msg):  # our validators' messages name the bad value already
+            text = f"{path}: {msg}"
         else:
             text = f"{path}: {msg} (got {_short(e.get('input'))})"
-        allowed = _allowed(loc, e)
+        allowed = "" if t == "value_error" and isinstance(e.get("input"), dict) else _allowed(loc, e)
         if allowed and t != "missing":
             text += f"; {allowed}"
-        if any(path == o or path.startswith((o + ".", o + "[")) for o in overridden):
+        if t == "literal_error":
+            text += _did_you_mean(loc, e.get("input"))
+        if any(path == o or path.startswith((o + ".", o + "[")) or o.startswith((path + ".", path + "["))
+               for o in overridden):
             text += " [from --set]"
         msgs.append((line, text))
     line, text = msgs[0]

@@ -322,8 +322,26 @@ class SimulationSpec(_Spec):
 class CameraSpec(_Spec):
     position: Optional[Pos3] = _f(None, "camera position, m (default: automatic framing; each within +-1e4)")
     lookat: Optional[Pos3] = _f(None, "point looked at, m (default: the scene's centre; each within +-1e4)")
+    direction: Optional[Pos3] = _f(None, "with no position: from the looked-at point towards the camera (any "
+                                         "length), the distance then automatic (default: a 3/4 front view; each "
+                                         "within +-1e4)")
     up: Vec3 = _f((0.0, 0.0, 1.0), "up vector")
     fov: Num = _f(40.0, "vertical field of view, degrees", gt=1, lt=179)
+
+    @model_validator(mode="after")
+    def _direction(self):
+        if self.direction is None:
+            return self
+        if self.position is not None:
+            raise ValueError("give position or direction, not both")
+        d, u = self.direction, self.up
+        norm_d = math.sqrt(sum(x * x for x in d))
+        if norm_d == 0:
+            raise ValueError("direction must not be zero")
+        cross = (d[1] * u[2] - d[2] * u[1], d[2] * u[0] - d[0] * u[2], d[0] * u[1] - d[1] * u[0])
+        if math.sqrt(sum(x * x for x in cross)) <= 1e-9 * norm_d * max(1.0, math.sqrt(sum(x * x for x in u))):
+            raise ValueError(f"direction {list(d)} must not be parallel to up {list(u)}")
+        return self
 
 
 class OutputSpec(_Spec):

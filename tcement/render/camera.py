@@ -1,8 +1,9 @@
 """Camera description and the maths GGUI uses with it (numpy only).
 
 A camera is a position, a look-at point, an up vector and a vertical field of view in degrees
-(SI metres). :func:`auto_camera` frames a bounding box in a 3/4 view from the front (-y side),
-z up. :func:`project` maps world points to pixel coordinates (top-left origin) with the same
+(SI metres). :func:`auto_camera` frames points (or a bounding box) in a 3/4 view from the front
+(-y side; from the -x side when the points extend more along y), z up; :func:`swing_points` gives
+the path of a pendulum's bob, so that the framing can include it. :func:`project` maps world points to pixel coordinates (top-left origin) with the same
 look-at / perspective conventions as ``taichi.ui.Camera`` (vertical fov, aspect = W / H).
 """
 
@@ -18,6 +19,8 @@ DEFAULT_FOV = 40.0  # degrees, vertical
 #: Direction from the scene centre towards the camera for the automatic 3/4 front view
 #: (azimuth ~30 degrees off the -y axis, elevation ~20 degrees), z up.
 VIEW_DIRECTION = np.array([0.50, -0.866, 0.40])
+#: The same view turned to face a scene that is longer along y than along x (~30 degrees off -x).
+SIDE_VIEW_DIRECTION = np.array([-0.866, -0.50, 0.40])
 
 
 def _vec3(value, what: str) -> np.ndarray:
@@ -106,63 +109,104 @@ def _get(obj, *names):
     return None
 
 
-def camera_from(spec, lo: np.ndarray, hi: np.ndarray, aspect: float) -> Camera:
+def camera_from(spec, lo: np.ndarray, hi: np.ndarray, aspect: float, points=None, pad: float = 0.0) -> Camera:
     """A :class:`Camera` from ``spec`` (None, a Camera, or a dict / object with ``position``,
-    ``lookat`` (or ``look_at``), ``up``, ``fov``); missing parts come from :func:`auto_camera`
-    on the box [lo, hi]."""
+    ``lookat`` (or ``look_at``), ``direction``, ``up``, ``fov``). Without a position the camera is
+    :func:`auto_camera`'s, framing ``points`` (m, with ``pad`` m around each) or else the box
+    [lo, hi], seen from ``direction`` (towards the camera) when one is given."""
     if isinstance(spec, Camera):
         return spec
     fov = DEFAULT_FOV
-    pos = look = None
+    pos = look = direction = None
     up = (0.0, 0.0, 1.0)
     if spec is not None:
         fov = _get(spec, "fov") or DEFAULT_FOV
         pos = _get(spec, "position", "pos", "eye")
         look = _get(spec, "lookat", "look_at", "target")
+        direction = _get(spec, "direction")
         up = _get(spec, "up") or up
     if pos is None:
-        auto = auto_camera(lo, hi, aspect, fov=fov, lookat=look)
+        auto = auto_camera(lo, hi, aspect, fov=fov, lookat=look, direction=direction, points=points, pad=pad,
+                           up=up)
         return Camera(auto.position, auto.lookat, up, fov)
     if look is None:
         look = 0.5 * (np.asarray(lo, float) + np.asarray(hi, float))
     return Camera(pos, look, up, fov)
 
 
-def auto_camera(lo, hi, aspect: float, fov: float = DEFAULT_FOV, lookat=None,
-                direction=VIEW_DIRECTION, fill: float = 0.85) -> Camera:
-    """Camera seeing the whole box [lo, hi] (m) from ``direction`` (towards the camera), z up.
+def default_direction(lo, hi) -> np.ndarray:
+    """The automatic view direction for the box [lo, hi]: :data:`VIEW_DIRECTION`, or
+    :data:`SIDE_VIEW_DIRECTION` when the box is longer along y than along x."""
+    ext = np.asarray(hi, dtype=np.float64) - np.asarray(lo, dtype=np.float64)
+    return SIDE_VIEW_DIRECTION.copy() if ext[1] > ext[0] else VIEW_DIRECTION.copy()
 
-    The camera sits at the nearest distance at which all 8 corners fall inside the central
-    ``fill`` fraction of both fields of view, looking at the point that centres the projected
-    box in the picture (or at ``lookat`` when one is given)."""
+
+def auto_camera(lo, hi, aspect: float, fov: float = DEFAULT_FOV, lookat=None,
+                direction=None, fill: float = 0.85, points=None, pad: float = 0.0, up=(0.0, 0.0, 1.0)) -> Camera:
+    """Camera seeing the whole box [lo, hi] (m), or all ``points`` ((n, 3) m, each with a margin of
+    ``pad`` m, e.g. its drawn radius), from ``direction`` (towards the camera; default
+    :func:`default_direction`), ``up`` up.
+
+    The camera sits at the nearest distance at which every point (the box's 8 corners without
+    ``points``) falls inside the central ``fill`` fraction of both fields of view, looking at the
+    point that centres them in the picture (or at ``lookat`` when one is given)."""
     lo = np.asarray(lo, dtype=np.float64)
     hi = np.asarray(hi, dtype=np.float64)
     fixed_look = lookat is not None
     c = 0.5 * (lo + hi) if lookat is None else _vec3(lookat, "lookat")
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    if points is None:
+        pts = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        pad = 0.0
+    else:
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if not len(pts) or not np.all(np.isfinite(pts)):
+            raise ValueError("auto_camera: points must be a non-empty (n, 3) array of finite metres")
+    pad = float(pad)
+    if not (np.isfinite(pad) and pad >= 0):
+        raise ValueError(f"auto_camera: pad must be >= 0 m, got {pad!r}")
     size = max(float(np.linalg.norm(hi - lo)), 1e-6)
-    d = np.asarray(direction, dtype=np.float64)
+    d = default_direction(lo, hi) if direction is None else _vec3(direction, "direction")
+    if not np.linalg.norm(d) > 0:
+        raise ValueError("camera direction must not be zero")
     d = d / np.linalg.norm(d)
-    probe = Camera(c + size * d, c, (0.0, 0.0, 1.0), fov)
+    probe = Camera(c + size * d, c, up, fov)  # (raises if the direction is parallel to up)
     s, u, f = probe.basis()  # the same for every camera along d
     tv = np.tan(np.radians(fov) / 2.0)
     th = tv * aspect
     dist = size
-    # Fit the distance, then re-centre the look-at point on the projected box (perspective makes
-    # the near corners spread more), a few rounds.
+    # Fit the distance, then re-centre the look-at point on the projected points (perspective
+    # makes the near ones spread more), a few rounds.
     for _ in range(1 if fixed_look else 6):
-        q = corners - c
+        q = pts - c
         xc, yc, zc = q @ s, q @ u, q @ f
-        dist = float(np.max(np.concatenate([np.abs(xc) / (th * fill) - zc, np.abs(yc) / (tv * fill) - zc])))
-        r = float(np.max(np.linalg.norm(q, axis=1)))
-        dist = max(dist, 1.2 * r, 1e-3)  # never inside the box; moderate perspective
+        dist = float(np.max(np.concatenate([(np.abs(xc) + pad) / (th * fill) - zc,
+                                            (np.abs(yc) + pad) / (tv * fill) - zc])))
+        r = float(np.max(np.linalg.norm(q, axis=1))) + pad
+        dist = max(dist, 1.2 * r, 1e-3)  # never inside the points' ball; moderate perspective
         depth = dist + zc
         nx, ny = xc / (depth * th), yc / (depth * tv)
         mx, my = 0.5 * (nx.max() + nx.min()), 0.5 * (ny.max() + ny.min())
         if fixed_look or max(abs(mx), abs(my)) < 1e-3:
             break
         c = c + mx * th * dist * s + my * tv * dist * u
-    return Camera(c + dist * d, c, (0.0, 0.0, 1.0), fov)
+    return Camera(c + dist * d, c, up, fov)
+
+
+def swing_points(pivot, bob, n: int = 16) -> np.ndarray:
+    """(n, 3) points (m) on the path of a pendulum's bob released at rest at ``bob`` about
+    ``pivot``: the arc in their vertical plane from ``bob`` down to the lowest point under the
+    pivot (where the shipped scenes put what it hits); just ``bob`` when it hangs straight down."""
+    pivot = np.asarray(pivot, dtype=np.float64)
+    bob = np.asarray(bob, dtype=np.float64)
+    v = bob - pivot
+    length = float(np.linalg.norm(v))
+    h = np.array([v[0], v[1], 0.0])
+    hn = float(np.linalg.norm(h))
+    if length == 0 or hn <= 1e-9 * length:
+        return bob.reshape(1, 3)
+    e = h / hn
+    a = np.linspace(np.arctan2(hn, -v[2]), 0.0, int(n))[:, None]
+    return pivot + length * (np.sin(a) * e - np.cos(a) * np.array([0.0, 0.0, 1.0]))
 
 
 def project(points, camera: Camera, width: int, height: int):

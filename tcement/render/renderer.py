@@ -41,7 +41,7 @@ import taichi as ti
 from .. import links as L
 from .. import runtime
 from . import colors as C
-from .camera import Camera, camera_from, project
+from .camera import Camera, camera_from, project, swing_points
 from .geometry import atom_surface, ground_screen_triangles
 from .vulkan import INSTALL_HINT, RenderUnavailable, rendering_available
 
@@ -193,8 +193,9 @@ class Renderer:
     sim: a :class:`tcement.Simulation` (or a :class:`tcement.model.Model`, then give
     ``positions``). width, height: pixels. style: "lines" (masses and links, the paper's style)
     or "solid" (atoms as shaded surfaces, cement lines between them). camera: None (automatic
-    3/4 front view of the visible masses and the ground, z up), a :class:`Camera`, or a dict /
-    object with ``position``, ``lookat``, ``up``, ``fov`` (degrees, vertical; metres).
+    3/4 view framing the visible masses as built and the pendulum bob's swing, not the ground;
+    z up), a :class:`Camera`, or a dict / object with ``position``, ``lookat``, ``direction``
+    (towards the camera, for an automatic distance), ``up``, ``fov`` (degrees, vertical; metres).
 
     Options: radius (m, scalar or per mass; default: ``radius_scale`` x each mass's buffer
     (contact) radius when the scene has collisions (a mobile mass that is an atom of its own,
@@ -324,10 +325,15 @@ class Renderer:
         if gh is None:
             gh = float((x0[vis, 2] - r[vis]).min())
         self.ground_height = float(gh)
-        lo_b, hi_b = lo - r[vis].max(), hi + r[vis].max()
-        if self.show_ground:
-            lo_b[2] = min(lo_b[2], self.ground_height)
-        self.camera: Camera = camera_from(camera, lo_b, hi_b, self.width / self.height)
+        # The automatic camera frames the objects as built (the same camera when a run is resumed
+        # mid-way) and the path of the pendulum's bob; not the ground (the picture shows it behind),
+        # nor the pivot (its rod may leave the picture at the top).
+        env = np.isin(atom, np.fromiter(getattr(self.builder, "environment_atoms", ()) or (), dtype=np.int64))
+        objects = np.nonzero(~hide & ~env)[0]
+        frame_pts = np.concatenate([rest_x[objects if len(objects) else vis], self._swing(rest_x, sim)])
+        pad = float(r[vis].max())
+        lo_b, hi_b = frame_pts.min(axis=0) - pad, frame_pts.max(axis=0) + pad
+        self.camera: Camera = camera_from(camera, lo_b, hi_b, self.width / self.height, points=frame_pts, pad=pad)
         s, u, f = self.camera.basis()
         self._hide_point = (self.camera.position - f * self.camera.distance).astype(np.float32)
 
@@ -389,6 +395,19 @@ class Renderer:
         self.frames = 0
 
     # ------------------------------------------------------------------ set-up helpers
+    def _swing(self, rest_x, sim) -> np.ndarray:
+        """(k, 3) points (m) of the pendulum bob's swing from its release point (none without a
+        pendulum): the release point is the scene's (``sim.scene.bob_release``) when known."""
+        pend = getattr(self.builder, "pendulum", None)
+        if pend is None:
+            return np.zeros((0, 3))
+        pivot, bob = (int(i) for i in pend)
+        if not (0 <= pivot < self.n and 0 <= bob < self.n):
+            return np.zeros((0, 3))
+        release = getattr(getattr(sim, "scene", None), "bob_release", None)
+        start = rest_x[bob] if release is None else np.asarray(release, dtype=np.float64).reshape(3)
+        return swing_points(rest_x[pivot], start)
+
     @staticmethod
     def _atoms_all_fixed(atom, fixed) -> np.ndarray:
         if not len(atom):

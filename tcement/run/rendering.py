@@ -27,9 +27,7 @@ class _Render:
             log(f"rendering skipped: {msg}")
             return
         cam = o.camera.model_dump()
-        cam = {k: v for k, v in cam.items() if v is not None}
-        if "position" not in cam:
-            cam = {"fov": o.camera.fov, **({"lookat": o.camera.lookat} if o.camera.lookat else {})}
+        cam = {k: v for k, v in cam.items() if v is not None}  # missing parts: the automatic camera's
         try:
             self.renderer = Renderer(sim, int(o.resolution[0]), int(o.resolution[1]), o.style, cam)
         except Exception as e:  # the renderer must never stop a run
