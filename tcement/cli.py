@@ -194,10 +194,15 @@ def _taichi_messages(verbose: bool, simulates: bool) -> None:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
-    try:
-        ns = parser.parse_args(argv)
-    except SystemExit as e:
-        return int(e.code or 0)
+    first = next((i for i, a in enumerate(argv) if a not in ("-v", "--verbose")), len(argv))
+    if first < len(argv) and argv[first] == "bench":  # everything after it is tcement.bench's (argparse's
+        # REMAINDER would refuse a leading option such as `tcement bench --quick` or `tcement bench -h`)
+        ns = argparse.Namespace(cmd="bench", args=argv[first + 1:], verbose=first > 0)
+    else:
+        try:
+            ns = parser.parse_args(argv)
+        except SystemExit as e:
+            return int(e.code or 0)
     if ns.cmd is None:
         parser.print_help()
         return EXIT_BAD_INPUT
