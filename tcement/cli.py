@@ -1,4 +1,4 @@
-"""``tcement`` command line: ``validate``, ``run``, ``atoms``, ``bench``.
+"""``tcement`` command line: ``validate``, ``run``, ``atoms``, ``bench``, ``sweep``.
 
 Exit codes: 0 success; 2 bad input (config, options, existing output folder, missing file);
 1 a run that failed (blow-up, engine error); 130 interrupted. Errors are one line on stderr,
@@ -69,6 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
     a = sub.add_parser("atoms", help="print the atom catalogue (masses, links, lengths)",
                        description="The atoms of tcement.atoms: masses, links, distinct rest lengths.")
     a.add_argument("--json", action="store_true", help="JSON instead of a table")
+    from .sweep.command import add_parser as _add_sweep
+
+    _add_sweep(sub, _add_set)
     b = sub.add_parser("bench", help="benchmarks (tcement.bench); arguments are passed on", add_help=False)
     b.add_argument("args", nargs=argparse.REMAINDER)
     return p
@@ -166,6 +169,12 @@ def cmd_atoms(ns) -> int:
     return 0
 
 
+def cmd_sweep(ns) -> int:
+    from .sweep.command import cmd_sweep as run_sweep_command
+
+    return run_sweep_command(ns)
+
+
 def cmd_bench(ns) -> int:
     from . import bench
 
@@ -213,7 +222,8 @@ def main(argv=None) -> int:
     from .config import ConfigError
 
     try:
-        return {"validate": cmd_validate, "run": cmd_run, "atoms": cmd_atoms, "bench": cmd_bench}[ns.cmd](ns)
+        return {"validate": cmd_validate, "run": cmd_run, "atoms": cmd_atoms, "bench": cmd_bench,
+                "sweep": cmd_sweep}[ns.cmd](ns)
     except KeyboardInterrupt as e:  # RunInterrupted says where the checkpoint is
         _err(str(e) or "interrupted")
         return 130
