@@ -179,6 +179,7 @@ def run_sweep(spec: SweepSpec, out=None, client=None, workers: int | None = None
             print(msg, file=sys.stderr, flush=True)
     if cell_timeout is not None and not (cell_timeout > 0):
         raise SweepError(f"--cell-timeout must be a number of seconds > 0, got {cell_timeout!r}")
+    t0 = time.perf_counter()
     out = Path(out) if out is not None else default_out(spec)
     _check_out(out, spec)
     owned = client is None
@@ -201,7 +202,7 @@ def run_sweep(spec: SweepSpec, out=None, client=None, workers: int | None = None
         _run_cells(client, spec, todo, out, recs, cell_timeout, progress, run_cell, log)
     except KeyboardInterrupt:
         done = sum(1 for c in spec.cells if c.id in recs)
-        _finish(out, spec, recs, results, plots, log)
+        _finish(out, spec, recs, results, plots, log, t0)
         hint = resume_hint or "run the same sweep again"
         raise SweepInterrupted(f"sweep interrupted: {done} of {len(spec.cells)} cells are done in {out}; {hint} "
                                "to resume (done cells are skipped)") from None
@@ -212,7 +213,7 @@ def run_sweep(spec: SweepSpec, out=None, client=None, workers: int | None = None
             finally:
                 if cluster is not None:
                     cluster.close()
-    return _finish(out, spec, recs, results, plots, log)
+    return _finish(out, spec, recs, results, plots, log, t0)
 
 
 def _run_cells(client, spec, todo, out, recs, cell_timeout, progress, run_cell, log) -> None:
@@ -264,7 +265,7 @@ def _run_cells(client, spec, todo, out, recs, cell_timeout, progress, run_cell, 
             bar.close()
 
 
-def _finish(out: Path, spec, recs, results, plots, log):
+def _finish(out: Path, spec, recs, results, plots, log, t0):
     df = results.table(spec, recs)
     results.write(df, out)
     for name, fn in (("phase.png", plots.phase), ("contact_sheet.png", plots.contact_sheet)):
@@ -273,5 +274,6 @@ def _finish(out: Path, spec, recs, results, plots, log):
         except Exception as e:  # a plot never loses the table
             log(f"{name} skipped: {type(e).__name__}: {e}")
     counts = df["status"].value_counts().to_dict() if len(df) else {}
-    log(f"sweep {spec.name}: " + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())) + f"; results in {out}")
+    log(f"sweep {spec.name}: " + ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
+        + f" in {time.perf_counter() - t0:.1f} s; results in {out}")
     return df
