@@ -60,7 +60,10 @@ def _save(fig, path: Path) -> None:
     tmp.replace(path)
 
 
-def phase(df, spec, out) -> Path:
+def phase(df, spec, out) -> Path | None:
+    """The phase diagram; None (and no file) when no cell has a row yet."""
+    if not len(df):
+        return None
     plt = _plt()
     out = Path(out)
     path = out / "phase.png"
@@ -125,7 +128,7 @@ def phase(df, spec, out) -> Path:
                             fontsize=7, zorder=4)
         for label, pt in (spec.marks or {}).items():
             if kx in pt and ky in pt:
-                ax.scatter(pt[kx], pt[ky], marker="*", s=320, color="white", edgecolor="k", linewidth=1.2, zorder=5)
+                ax.scatter(pt[kx], pt[ky], marker="*", s=520, facecolor="none", edgecolor="k", linewidth=1.3, zorder=5)
                 ax.annotate(label, (pt[kx], pt[ky]), textcoords="offset points", xytext=(9, -12), fontsize=8,
                             fontweight="bold", zorder=6,
                             bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.5", alpha=0.85))
