@@ -9,8 +9,13 @@ from tcement.environment import contact_pairs_numpy
 G = 9.81
 
 
+RADIUS = 0.006  # contact radius of random_contact_scene (half the buffer threshold)
+
+
 def random_contact_scene(seed, broad_phase, n=160, far=16):
-    """Random masses in small atoms (pairs of linked masses), some far outside the grid box."""
+    """Random masses in small atoms (pairs of linked masses), some far outside the grid box, and
+    cement links between masses of different atoms that are within contact range (intact
+    cement must keep them out of the contacts)."""
     rng = np.random.default_rng(seed)
     b = tc.SceneBuilder(gravity=(0, 0, -G))
     x = rng.uniform(0, 0.1, (n, 3))
@@ -20,50 +25,101 @@ def random_contact_scene(seed, broad_phase, n=160, far=16):
     b.add_masses(x, rng.uniform(0.005, 0.02, n), velocities=v, atom=atom)
     pairs = np.stack([np.arange(0, n, 2), np.arange(1, n, 2)], 1)
     b.add_links(pairs, tc.ViscoElastic(stiffness=100.0, damping=0.01))
-    # a few cement links between atoms (intact ones must not also collide)
-    cp = np.array([[0, 10], [2, 30], [4, 50]]) + 40
-    b.add_links(cp, tc.Cement(stiffness=100.0))
-    b.enable_collisions(tc.ViscoElasticBuffer(stiffness=500.0, threshold=0.012, damping=0.05),
-                        broad_phase=broad_phase, cell_capacity=8)
+    d = np.linalg.norm(x[:, None] - x[None], axis=2)
+    close = np.argwhere((d < 2 * RADIUS) & (atom[:, None] < atom[None, :]))
+    b.add_links(close[::4][:10], tc.Cement(stiffness=100.0))  # rest length: their distance now
+    b.enable_collisions(tc.ViscoElasticBuffer(stiffness=500.0, threshold=2 * RADIUS, damping=0.05),
+                        broad_phase=broad_phase, cell_capacity=64)
     return b
 
 
-def test_grid_contacts_equal_brute_force_bitwise():
-    for seed in (0,):
-        sims = []
-        for bp in ("grid", "brute"):
-            b = random_contact_scene(seed, bp)
-            sims.append(b.finalize(dt=1e-4, precision="f64", check_stability=False, substeps=3))
-        grid, brute = sims
-        # Contacts exist, some cement pairs are in contact range, and masses are far outside.
-        x = grid.positions()
-        assert len(contact_pairs_numpy(grid.solver.env, x)) > 20
-        for _ in range(15):
-            grid.step(3)
-            brute.step(3)
-            assert np.array_equal(grid.positions(), brute.positions())
-        # the small capacity forced the grid to grow, and it lost nothing doing so
-        assert grid.stats()["grid_growths"] >= 0
+def oracle_step(sim, k=500.0, z=0.05):
+    """X(n+1) from numpy: links (tcement.reference), gravity and the contact buffer between
+    masses of different atoms closer than 2 RADIUS and not joined by an intact cement link."""
+    from tcement import links as L
+    from tcement import reference
+
+    b = sim.builder
+    x, xp, m = sim.positions(), sim.previous_positions(), b.masses()
+    t = b.link_table()
+    state = sim.link_states()
+    xn, _ = reference.step(x, xp, m, b.fixed(), t, sim.dt, gravity=b.gravity, state=state)
+    atom = b.atom_ids()
+    dx = x[:, None] - x[None]
+    d = np.linalg.norm(dx, axis=2)
+    dp = np.linalg.norm(xp[:, None] - xp[None], axis=2)
+    touch = (d < 2 * RADIUS) & (atom[:, None] != atom[None, :])
+    cem = (t.type == L.CEMENT) & (state == 0)
+    skipped = 0
+    for i, j in t.pairs[cem]:
+        skipped += int(touch[i, j])
+        touch[i, j] = touch[j, i] = False
+    fs = np.where(touch, k * (2 * RADIUS - d) - z * (d - dp) / sim.dt, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f = np.nansum(np.where(touch[..., None], fs[..., None] * dx / d[..., None], 0.0), axis=1)
+    return xn + sim.dt ** 2 * f / m[:, None], skipped, int(touch.sum()) // 2
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_grid_contacts_equal_brute_force_bitwise(seed):
+    sims = []
+    for bp in ("grid", "brute"):
+        b = random_contact_scene(seed, bp)
+        sims.append(b.finalize(dt=1e-4, precision="f64", check_stability=False, substeps=3))
+    grid, brute = sims
+    # the first step against the numpy oracle: contacts exist, and intact cement pairs in contact
+    # range were left out of them
+    expect, skipped, touching = oracle_step(grid)
+    assert touching > 20 and skipped >= 5, (touching, skipped)
+    grid.step(1)
+    brute.step(1)
+    assert np.allclose(grid.positions(), expect, rtol=0, atol=1e-12)
+    assert np.array_equal(grid.positions(), brute.positions())
+    for _ in range(15):
+        grid.step(3)
+        brute.step(3)
+        assert np.array_equal(grid.positions(), brute.positions())
+    assert np.array_equal(grid.link_states(), brute.link_states())
+    # the small cell capacity and the far masses in the border cells forced the grid to grow
+    assert grid.stats()["grid_growths"] > 0
+    for s in sims:
+        s.close()
 
 
 def test_contacts_skip_intact_cement_and_resume_after_break():
+    """Two masses of different atoms 9 mm apart (contact range 10 mm) joined by cement at rest
+    length: no contact force while the cement is intact. Pulled apart past d_free the cement
+    breaks; pushed back together, the contact buffer (and nothing else) repels them:
+    f = k (r_i + r_j - d), measured from the kernel's steps, and they fly apart again."""
+    k, m = 500.0, 0.01
     b = tc.SceneBuilder(gravity=(0, 0, 0))
-    b.add_mass((0.0, 0, 0), mass=0.01)
-    b.add_mass((0.009, 0, 0), mass=0.01)
-    b.add_link(0, 1, tc.Cement(stiffness=100.0), rest_length=0.009)
-    b.enable_collisions(tc.ViscoElasticBuffer(stiffness=500.0, threshold=0.01))
-    sim = b.finalize(dt=1e-4, precision="f64")
+    b.add_mass((0.0, 0, 0), mass=m)
+    b.add_mass((0.009, 0, 0), mass=m)
+    link = b.add_link(0, 1, tc.Cement(stiffness=100.0), rest_length=0.009)
+    b.enable_collisions(tc.ViscoElasticBuffer(stiffness=k, threshold=0.01))
+    sim = b.finalize(dt=1e-4, precision="f64", substeps=1)  # one kernel to compile
     x0 = sim.positions()
     sim.step(10)
-    # intact cement at its rest length: no contact force pushes them apart
-    assert np.array_equal(sim.positions(), x0)
-    b2 = tc.SceneBuilder(gravity=(0, 0, 0))
-    b2.add_mass((0.0, 0, 0), mass=0.01)
-    b2.add_mass((0.009, 0, 0), mass=0.01)
-    b2.enable_collisions(tc.ViscoElasticBuffer(stiffness=500.0, threshold=0.01))
-    sim2 = b2.finalize(dt=1e-4, precision="f64")
-    sim2.step(10)
-    assert sim2.positions()[1, 0] > 0.009  # without cement the contact repels
+    assert np.array_equal(sim.positions(), x0)  # intact cement at rest: no contact force
+    sim.set_velocities(np.array([[-0.1, 0, 0], [0.1, 0, 0]]))
+    sim.step(100)
+    assert sim.link_states()[link] == 1 and sim.positions()[1, 0] - sim.positions()[0, 0] > 0.0096
+    sim.set_velocities(np.array([[0.1, 0, 0], [-0.1, 0, 0]]))
+    checked, closest = 0, np.inf
+    for _ in range(200):
+        xp, xc = sim.previous_positions(), sim.positions()
+        sim.step(1)
+        d = xc[1, 0] - xc[0, 0]
+        closest = min(closest, d)
+        f = m * (sim.positions()[1, 0] - 2 * xc[1, 0] + xp[1, 0]) / sim.dt ** 2
+        expect = k * (0.01 - d) if d < 0.01 else 0.0
+        assert abs(f - expect) <= 1e-9 * k * 0.01, (d, f, expect)
+        checked += d < 0.01
+    assert checked > 20 and closest < 0.0095  # they did come back within contact range
+    v = sim.velocities()
+    assert v[1, 0] - v[0, 0] > 0.15  # repelled: flying apart again at about their speed
+    assert sim.link_states()[link] == 1  # latched for ever
+    sim.close()
 
 
 def block_on_ground(mu_s, mu_k, v0=(0.0, 0.0, 0.0), gravity=(0.0, 0.0, -G), dt=1e-4, atom=None):
