@@ -259,7 +259,10 @@ def test_pendulum_small_angle_period():
     assert abs(period - 2 * np.pi * np.sqrt(Lp / G)) / (2 * np.pi * np.sqrt(Lp / G)) < 0.01
 
 
-def test_heavy_pendulum_hits_column_no_nan_no_energy_gain():
+def test_heavy_pendulum_hits_column_no_nan_no_energy_gain(bob_energy):
+    """The bob (80 kg) holds nearly all the energy; the column gets about 0.25 J from the hit.
+    The total may rise by no more than 0.5 mJ (the bob's own integration noise is 0.2 mJ) plus 1 %
+    of what the bob has lost: the column never holds more energy than it was given."""
     atom = tc.atoms.cube()
     b = tc.SceneBuilder(gravity=(0, 0, -G), medium_damping=0.001)
     ids = [b.add_atom(atom, position=(0, 0, 0.005 + 0.02 * k)) for k in range(4)]
@@ -271,15 +274,19 @@ def test_heavy_pendulum_hits_column_no_nan_no_energy_gain():
                          angle=0.6, plane="xz", bob_radius=0.01)
     dt = 0.9 * b.max_stable_dt()
     sim = b.finalize(dt=dt, precision="f64")
-    e0 = sim.energy()["total"]
-    es = []
+    e_bob = bob_energy(b, sim)
+    e0, eb0 = sim.energy()["total"], e_bob()
+    lost = 0.0
     for _ in range(100):
         sim.step(int(0.005 / dt))
         x = sim.positions()
         assert np.all(np.isfinite(x))
-        es.append(sim.energy()["total"])
-    assert max(es) <= e0 * (1 + 1e-3) + 1e-6
-    assert sim.broken_links() > 0  # it did hit and break the column
+        lost = max(lost, eb0 - e_bob())
+        gain = sim.energy()["total"] - e0
+        assert gain <= 5e-4 + 0.01 * lost, (gain, lost)
+    assert lost > 0.1  # it did hit the column, and gave it energy
+    assert sim.broken_links() > 0  # and broke it
+    sim.close()
 
 
 def test_serial_fused_and_single_launches_give_the_same_bits_through_device_rebuilds():

@@ -30,8 +30,10 @@ def test_cement_1e4_stiffer_than_atoms_at_bound_step():
     assert sim.broken_links() == 0
 
 
-def test_heavy_pendulum_at_10_m_per_s():
-    """A bob 1000x heavier than a block hits a cemented column at 10 m/s."""
+def test_heavy_pendulum_at_10_m_per_s(bob_energy):
+    """A bob 1000x heavier than a block hits a cemented column at 10 m/s. The bob holds 4 kJ and
+    gives the column about 1 J: the total may rise by no more than 5 mJ (the bob's integration
+    noise is ~3 mJ) plus 1 % of what the bob has lost."""
     atom = tc.atoms.cube()
     b = tc.SceneBuilder(gravity=(0, 0, -G), medium_damping=0.001)
     for k in range(5):
@@ -47,17 +49,26 @@ def test_heavy_pendulum_at_10_m_per_s():
                          length=L_rod, angle=0.0, plane="xz", bob_radius=0.01)
     dt = 0.9 * b.max_stable_dt()
     sim = b.finalize(dt=dt, precision="f64")
-    vel = sim.velocities()
-    vel[bob] = (v, 0.0, 0.0)
-    sim.set_velocities(vel)
-    e0 = sim.energy()["total"]
+    e_bob = bob_energy(b, sim)
+    # launched with the rod already at its running tension m (g + v^2 / L): no rod vibration
+    x = sim.positions()
+    x[bob, 2] -= e_bob.m * (G + v * v / L_rod) / e_bob.k
+    xp = x.copy()
+    xp[bob, 0] -= v * dt
+    sim.set_positions(x, previous=xp)
+    e0, eb0 = sim.energy()["total"], e_bob()
+    lost = 0.0
     for _ in range(40):
         sim.step(int(0.002 / dt))
         assert_finite(sim)
-        assert sim.energy()["total"] <= e0 * (1 + 1e-3)
+        lost = max(lost, eb0 - e_bob())
+        gain = sim.energy()["total"] - e0
+        assert gain <= 5e-3 + 0.01 * lost, (gain, lost)
+    assert lost > 0.5
     x = sim.positions()[: 5 * atom.n_masses]
     assert np.all(x[:, 2] > -0.01)  # nothing tunnelled through the ground
     assert sim.broken_links() > 0
+    sim.close()
 
 
 def test_twenty_block_column_falls_flat():

@@ -1,0 +1,36 @@
+"""Shared test helpers."""
+
+import numpy as np
+import pytest
+
+
+class BobEnergy:
+    """Energy (J) of a pendulum's bob alone: its kinetic energy, its weight's potential and the
+    rod's elastic energy, with the pairing of ``Simulation.energy`` (kinetic from the backward
+    difference, potentials averaged over X(n) and X(n-1)). What the bob loses is the most the rest
+    of the scene can receive from it, so a scene's total energy may not rise by more than the
+    integration noise plus a small part of that."""
+
+    def __init__(self, builder, sim):
+        self.sim = sim
+        self.pivot, self.bob = builder.pendulum
+        t = builder.link_table()
+        rod = np.nonzero((t.pairs[:, 0] == self.pivot) & (t.pairs[:, 1] == self.bob))[0][0]
+        self.k, self.length = float(t.k[rod]), float(t.rest[rod])
+        self.m = float(builder.masses()[self.bob])
+        self.g = np.asarray(builder.gravity, dtype=np.float64)
+
+    def __call__(self) -> float:
+        x, xp = self.sim.positions(), self.sim.previous_positions()
+
+        def pot(y):
+            d = np.linalg.norm(y[self.bob] - y[self.pivot])
+            return 0.5 * self.k * (d - self.length) ** 2 - self.m * float(y[self.bob] @ self.g)
+
+        v = (x[self.bob] - xp[self.bob]) / self.sim.dt
+        return 0.5 * self.m * float(v @ v) + 0.5 * (pot(x) + pot(xp))
+
+
+@pytest.fixture
+def bob_energy():
+    return BobEnergy
