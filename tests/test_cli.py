@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -114,6 +115,19 @@ def test_run_writes_the_outputs(tmp_path, drop):
     resolved = (out / "config.resolved.yaml").read_text()
     assert "# tcement_version:" in resolved and "seed: 3" in resolved
     assert not list(out.glob(".*tmp"))  # no temporary file left behind
+    # the complete final state: 1000 steps, the cube fallen from 5 cm (its top corners started at
+    # 7 cm; it has hit the ground and bounced), its last kinetic energy the one in metrics.csv
+    st = np.load(out / "state_final.npz")
+    assert int(st["step"]) == 1000 and float(st["time"]) == pytest.approx(0.2)
+    x, xp = st["positions"], st["previous_positions"]
+    assert x.shape == xp.shape == (9, 3) and np.all(np.isfinite(x))
+    cube = x[:8]
+    assert cube[:, 2].min() > -0.005 and cube[:, 2].max() < 0.045
+    v = (x[:8] - xp[:8]) / s["dt"]
+    kin = 0.5 * 0.01 * float(np.sum(v * v))
+    assert kin == pytest.approx(float(rows[-1]["kinetic"]), rel=1e-6)
+    for name in ("energy.png", "fracture.png"):
+        assert (out / "plots" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
 
 
 def test_existing_output_folder_is_left_untouched_without_force(tmp_path, drop):

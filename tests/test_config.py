@@ -59,12 +59,25 @@ def test_every_field_has_a_description_with_a_unit_or_a_meaning():
 
 
 def test_script_key_names():
+    """The key paths scripts use read back what the YAML file says (or the documented default
+    where the file leaves the key out), and ``--set`` on the same path changes that attribute."""
+    import yaml
+
+    raw = yaml.safe_load(CONFIGS[0].read_text())
+    defaults = {"simulation.precision": "f32", "simulation.arch": "cpu", "simulation.seed": 0,
+                "output.fps": 25, "output.resolution": [1280, 720]}
     cfg = tc.load_config(CONFIGS[0])
-    for path in ["simulation.dt", "simulation.duration", "simulation.precision", "simulation.arch",
-                 "simulation.seed", "output.fps", "output.resolution"]:
-        obj = cfg
-        for part in path.split("."):
-            obj = getattr(obj, part)
+    paths = ["simulation.dt", "simulation.duration", "simulation.precision", "simulation.arch",
+             "simulation.seed", "output.fps", "output.resolution"]
+    for path in paths:
+        section, key = path.split(".")
+        obj = getattr(getattr(cfg, section), key)
+        want = raw.get(section, {}).get(key, defaults.get(path))
+        assert want is not None, path  # dt and duration are in every shipped config
+        got = list(obj) if isinstance(obj, (list, tuple)) else obj
+        assert got == want, (path, got, want)
+    over = tc.load_config(CONFIGS[0], ["simulation.seed=7", "output.fps=50", "simulation.precision=f64"])
+    assert (over.simulation.seed, over.output.fps, over.simulation.precision) == (7, 50, "f64")
 
 
 def test_overrides_are_yaml_scalars_and_flow_lists(tmp_path):

@@ -33,6 +33,41 @@ def test_plots_from_rows_and_csv(tmp_path):
     assert sorted(p.name for p in (tmp_path / "b" / "plots").iterdir()) == ["energy.png", "fracture.png"]
 
 
+def test_plots_draw_the_table_series(tmp_path, monkeypatch):
+    """The figures hold the table's own series: read back from the matplotlib lines (the figures
+    are caught on their way to ``_save``)."""
+    from tcement import plots
+
+    figs = []
+    real_save = plots._save
+
+    def keep(fig, path):
+        figs.append(fig)
+        return real_save(fig, path)
+
+    monkeypatch.setattr(plots, "_save", keep)
+    table = rows(40)
+    plot_metrics(table, tmp_path, title="demo")
+    energy, fracture = figs
+    t = np.array([r["t"] for r in table])
+    col = {k: np.array([r[k] for r in table], dtype=float) for k in table[0]}
+    lines = {ln.get_label(): ln for ln in energy.axes[0].get_lines()}
+    assert set(lines) == {"kinetic", "potential", "total"}
+    for name, want in (("kinetic", col["kinetic"]), ("potential", col["potential"]),
+                       ("total", col["kinetic"] + col["potential"])):
+        x, y = lines[name].get_data()
+        np.testing.assert_array_equal(x, t)
+        np.testing.assert_allclose(y, want, rtol=1e-15)
+    assert energy.axes[0].get_title() == "Energies - demo" and "J" in energy.axes[0].get_ylabel()
+    ax, ax2 = fracture.axes
+    (broken,), (frags,) = ax.get_lines(), ax2.get_lines()
+    assert broken.get_label() == "broken cement links" and frags.get_label() == "fragments"
+    np.testing.assert_array_equal(broken.get_data()[1], col["broken_links"])
+    np.testing.assert_array_equal(frags.get_data()[1], col["fragments"])
+    assert broken.get_drawstyle() == "steps-post"  # counts change at the frame they are seen
+    assert ax2.get_ylim()[1] > col["fragments"].max()  # the highest count is inside the plot
+
+
 def test_metrics_table_errors(tmp_path):
     with pytest.raises(ValueError, match="fragments"):
         metrics_columns([{"t": 0, "kinetic": 0, "potential": 0, "broken_links": 0}])

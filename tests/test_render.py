@@ -189,6 +189,11 @@ def test_cement_zone_colours():
     np.testing.assert_allclose(c[1], C.CEMENT_COHESION_LOW)
     assert c[3][0] > 0.95 and c[3][1] > 0.85  # near d_break: yellow
     np.testing.assert_allclose(c[4], C.CEMENT_REPULSION)
+    # half way from d0 to d_break: half way from green to yellow; past d_free (zone 4, until the
+    # link latches broken): red like zone 3
+    np.testing.assert_allclose(c[2], 0.5 * (C.CEMENT_COHESION_LOW + C.CEMENT_COHESION_HIGH))
+    np.testing.assert_allclose(c[5], C.CEMENT_REPULSION)
+    np.testing.assert_allclose(cement_colors([1.03], [1.0], [1.03], [1.06])[0], C.CEMENT_REPULSION)
 
 
 @needs_vulkan
@@ -233,6 +238,30 @@ def test_solid_style_hidden_masses_and_auto_camera(cube):
     finally:
         sim.builder.hidden_masses.pop()
     assert not non_background(img).any()
+
+
+def hue(rgb):
+    v = np.asarray(rgb, dtype=float)
+    return v / np.linalg.norm(v)
+
+
+@needs_vulkan
+def test_mass_colors_and_fragments_colour_the_masses(cube):
+    """At each mass's projected centre the sphere has the colour asked for, up to shading:
+    the fragment_of_atom colour by default, mass_colors when given, the colour of the fragment
+    (its lowest atom id) with ``fragments``."""
+    sim = cube
+    with Renderer(sim, W, H, camera=CUBE_CAMERA, background=WHITE, show_ground=False,
+                  fragment_of_atom={0: 5}) as r:
+        px, py, _ = r.project(sim.positions())
+        imgs = {"default": r.render(sim), "red": r.render(sim, mass_colors=np.tile([1.0, 0.0, 0.0], (8, 1))),
+                "fragments": r.render(sim, fragments=[[0]])}
+    want = {"default": C.PALETTE[5], "red": (1.0, 0.0, 0.0), "fragments": C.PALETTE[0]}
+    for name, img in imgs.items():
+        for u, v in zip(px, py):
+            pix = img[int(v), int(u)].astype(float)
+            assert pix.max() > 150, (name, pix)  # lit, not a shadow or the background
+            assert hue(pix) @ hue(want[name]) > 0.999, (name, pix, want[name])
 
 
 @needs_vulkan
