@@ -112,9 +112,12 @@ def test_lego_wall_foundations_hold_and_fallen_blocks_stop(halve, tmp_path_facto
     landed = [l for l in s["landings"] if l["t_land"] is not None]
     assert landed, "no brick fell"
     end = s["duration"]
+    assert len(landed) >= 2  # the pendulum knocked bricks off (two or three in the tuned run)
     for l in landed:
         if l["t_land"] <= end - 1.0:
             assert l["rest_delay"] is not None and l["rest_delay"] <= 1.0, l
+            # stopped on the ground and still stopped at the end: every mass under 1 cm/s
+            assert l["on_ground_end"] and l["at_rest_end"] and l["speed_end"] < REST_SPEED, l
+            assert l["t_land"] < l["t_rest"] <= l["t_land"] + 1.0
         else:  # landed less than 1 s before the end: at rest already, or still within its second
             assert l["rest_delay"] is None or l["rest_delay"] <= 1.0, l
-    assert REST_SPEED == 0.01
