@@ -12,14 +12,16 @@ G = 9.81
 RADIUS = 0.006  # contact radius of random_contact_scene (half the buffer threshold)
 
 
-def random_contact_scene(seed, broad_phase, n=160, far=16):
-    """Random masses in small atoms (pairs of linked masses), some far outside the grid box, and
-    cement links between masses of different atoms that are within contact range (intact
-    cement must keep them out of the contacts)."""
+def random_contact_scene(seed, broad_phase, n=160, far=16, clump=20):
+    """Random masses in small atoms (pairs of linked masses) in a 10 cm box, a few up to 30 cm
+    away (a grid of a few hundred thousand 18 mm cells), ``clump`` of them packed into one cell
+    (it overflows the capacity of 8: the grid must grow), and cement links between masses of
+    different atoms within contact range (intact cement must keep them out of the contacts)."""
     rng = np.random.default_rng(seed)
     b = tc.SceneBuilder(gravity=(0, 0, -G))
     x = rng.uniform(0, 0.1, (n, 3))
-    x[:far] += rng.uniform(-50, 50, (far, 3))  # far outside the initial box
+    x[:far] += rng.uniform(-0.3, 0.3, (far, 3))
+    x[far:far + clump] = 0.05 + rng.uniform(0, 0.008, (clump, 3))
     v = rng.normal(0, 0.5, (n, 3))
     atom = np.arange(n) // 2
     b.add_masses(x, rng.uniform(0.005, 0.02, n), velocities=v, atom=atom)
@@ -29,7 +31,7 @@ def random_contact_scene(seed, broad_phase, n=160, far=16):
     close = np.argwhere((d < 2 * RADIUS) & (atom[:, None] < atom[None, :]))
     b.add_links(close[::4][:10], tc.Cement(stiffness=100.0))  # rest length: their distance now
     b.enable_collisions(tc.ViscoElasticBuffer(stiffness=500.0, threshold=2 * RADIUS, damping=0.05),
-                        broad_phase=broad_phase, cell_capacity=64)
+                        broad_phase=broad_phase, cell_capacity=8)
     return b
 
 
@@ -60,7 +62,7 @@ def oracle_step(sim, k=500.0, z=0.05):
     return xn + sim.dt ** 2 * f / m[:, None], skipped, int(touch.sum()) // 2
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [0, 1, 2])
 def test_grid_contacts_equal_brute_force_bitwise(seed):
     sims = []
     for bp in ("grid", "brute"):
@@ -80,7 +82,7 @@ def test_grid_contacts_equal_brute_force_bitwise(seed):
         brute.step(3)
         assert np.array_equal(grid.positions(), brute.positions())
     assert np.array_equal(grid.link_states(), brute.link_states())
-    # the small cell capacity and the far masses in the border cells forced the grid to grow
+    # the clump overflowed a cell: the grid grew, and lost nothing doing so
     assert grid.stats()["grid_growths"] > 0
     for s in sims:
         s.close()
