@@ -500,9 +500,9 @@ class SceneBuilder:
 
     def max_stable_dt(self) -> float:
         """The stability bound on the time step (s) for the scene as built so far."""
-        from .simulation import Simulation
+        from .stability import scene_report
 
-        return Simulation.stability_report(self).dt_max
+        return scene_report(self).dt_max
 
     # ------------------------------------------------------------------ finalize
     def finalize(self, dt: float, precision: str = "f32", arch: str = "cpu", threads: int | None = None,

@@ -54,6 +54,20 @@ def _time_per_step(solver, state, snap, unit: int) -> float:
 
 
 _DISPATCH: dict = {}
+#: Choices already measured in this process, by scene shape (see _shape_key).
+_CHOICES: dict = {}
+
+
+def _shape_key(model, builder, substeps) -> tuple:
+    """What the cost of a step depends on: masses, link entries and types, damping, precision,
+    the environment's parts, steps per launch and the runtime (a rebuilt runtime measures again)."""
+    from . import runtime
+
+    c = builder.collisions
+    return (runtime.generation(), model.n, model.n_entries, tuple(model.types_present), model.has_damping,
+            model.precision, builder.ground is not None, c is not None and c.broad_phase,
+            float(builder.radii(c.radius).max()) / c.radius if c is not None else 0.0,
+            any(k is not None for _, k, _ in builder.fastened), int(substeps))
 
 
 def dispatch_cost() -> float:
@@ -94,11 +108,15 @@ def dispatch_cost() -> float:
     return c
 
 
-def _reset(solver) -> None:
-    """Forget the measurement: launch counters and the contact grid's state."""
+def _reset(solver, capacity) -> None:
+    """Forget the measurement: launch counters, the contact grid's state, and any growth of the
+    grid it caused (a run then grows it the same way whatever was measured)."""
     for k in solver.launches:
         solver.launches[k] = 0
     if solver.contacts is not None:
+        if (solver.env.capacity, solver.env.list_capacity) != capacity:
+            solver.regrow(*capacity, keep_counters=False)
+        solver.env.grid_growths = 0
         solver.contacts.reset()
 
 
@@ -132,9 +150,15 @@ def make_solver(model, state, dt, substeps, builder, arch="cpu", threads=None, e
     if threads is not None:
         info.update(mode="parallel", reason=f"threads={threads} requested")
         return build("parallel"), info
+    key = _shape_key(model, builder, substeps)
+    known = _CHOICES.get(key)
+    if known is not None:
+        info.update(known, reason=known["reason"] + " (measured on this scene's shape earlier in this process)")
+        return build(known["mode"]), info
     snap = _snapshot(state)
     fused = max(1, int(substeps))
     ser = build("serial")
+    capacity = (ser.env.capacity, ser.env.list_capacity) if ser.contacts is not None else None
     t_ser = _time_per_step(ser, state, snap, fused)
     _restore(state, snap)
     info["serial_us_per_step"] = round(t_ser * 1e6, 2)
@@ -147,7 +171,8 @@ def make_solver(model, state, dt, substeps, builder, arch="cpu", threads=None, e
         info.update(mode="serial", reason=f"measured: a serial step takes {t_ser * 1e6:.1f} us; a parallel one "
                                           f"cannot beat {t_ser * 1e6 / cores:.1f} us of work on {cores} cores "
                                           f"+ {c * 1e6:.1f} us of loop dispatch")
-        _reset(ser)
+        _reset(ser, capacity)
+        _CHOICES[key] = dict(info)
         return ser, info
     par = build("parallel")
     t_par = _time_per_step(par, state, snap, fused)
@@ -162,7 +187,8 @@ def make_solver(model, state, dt, substeps, builder, arch="cpu", threads=None, e
         info.update(mode="parallel", reason=f"measured: parallel {t_par * 1e6:.1f} us/step against serial "
                                             f"{t_ser * 1e6:.1f}")
     drop.destroy()
-    _reset(keep)
+    _reset(keep, capacity)
+    _CHOICES[key] = dict(info)
     return keep, info
 
 

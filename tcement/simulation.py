@@ -63,20 +63,7 @@ class Simulation:
     # ------------------------------------------------------------------ construction
     @classmethod
     def stability_report(cls, builder) -> stability.StabilityReport:
-        table = builder.link_table()
-        extra_k = np.zeros(builder.mass_count)
-        extra_z = np.full(builder.mass_count, builder.medium_damping)
-        for part in (builder.ground, builder.collisions):
-            if part is not None:
-                k, z = part.stiffness_bound(builder)
-                extra_k += k
-                extra_z += z
-        for ids, k, z in builder.fastened:
-            if k is not None:
-                extra_k[ids] += k
-                extra_z[ids] += z
-        sk, sz = stability.per_mass_sums(builder.mass_count, table, extra_k, extra_z)
-        return stability.max_stable_dt(builder.masses(), builder.fixed(), sk, sz)
+        return stability.scene_report(builder)
 
     @classmethod
     def from_builder(cls, builder, dt, precision="f32", arch="cpu", threads=None, substeps=9,
@@ -189,6 +176,7 @@ class Simulation:
         env = self.solver.env
         if env is not None:
             out["env.capacity"] = np.array(env.capacity)
+            out["env.list_capacity"] = np.array(env.list_capacity)
             grid = env.contacts
             for name in self.ENV_STATE_FIELDS if grid is not None else ():
                 out[f"env.{name}"] = getattr(grid, name).to_numpy()
@@ -212,15 +200,16 @@ class Simulation:
         has_env = "env.capacity" in snap
         if has_env != (env is not None):
             raise ValueError("the snapshot's environment (ground, contacts, anchors) does not match this scene")
+        missing = [k for k in ("X", "cur", "step", "blowup", "link_state", "link_break_step", "link_break_pos",
+                               "entry_dprev") if k not in snap]
+        if missing:
+            raise ValueError(f"the snapshot lacks {', '.join(missing)}: it was written by another version of "
+                             "tcement")
         if env is not None:
             cap = int(snap["env.capacity"])
-            if cap != env.capacity:  # the run had grown its grid cells: grow ours the same way
-                from .environment import make_environment
-
-                env.destroy()
-                self.solver.env = make_environment(self.builder, self.model, S, self.dt, capacity=cap)
-                self.solver._tree.destroy()
-                self.solver._build()
+            lcap = int(snap.get("env.list_capacity", env.list_capacity))
+            if (cap, lcap) != (env.capacity, env.list_capacity):  # the run had grown its grid: do the same
+                self.solver.regrow(cap, lcap)
                 env = self.solver.env
 
         def load(field, arr, name):
@@ -240,6 +229,8 @@ class Simulation:
         if env is not None:
             grid = env.contacts
             for name in self.ENV_STATE_FIELDS if grid is not None else ():
+                if f"env.{name}" not in snap:
+                    raise ValueError(f"the snapshot lacks env.{name}: it was written by another version of tcement")
                 load(getattr(grid, name), snap[f"env.{name}"], f"env.{name}")
             for name in self.ENV_STATE_COUNTERS:
                 setattr(env, name, int(snap[f"env.{name}"]))

@@ -26,8 +26,10 @@ from . import links as L
 from .model import Model, State
 
 POSITION_LIMIT = 1.0e6  # m: a mass further than this from the origin counts as a blow-up
-#: Most steps one serial launch runs (keeps Ctrl-C responsive between launches).
+#: Most steps one serial launch runs, and the link and mass evaluations it aims at (a launch of
+#: tens of milliseconds: Ctrl-C is seen between launches).
 SERIAL_CHUNK = 4096
+SERIAL_WORK = 8_000_000
 NO_BLOWUP = np.iinfo(np.int64).max
 EXECUTIONS = ("serial", "parallel")
 
@@ -62,18 +64,27 @@ class Solver:
         env = self.env
         return env.contacts if env is not None and env.has_contacts else None
 
-    def _grow_grid(self) -> None:
-        """A grid cell or a neighbour list overflowed (caught before any force used the lists):
-        double the capacity and recompile; the next step rebuilds."""
-        from .environment import make_environment
-
-        cap = self.env.capacity * 2
-        grown = self.env.grid_growths + 1
-        rebuilds = self.env.contacts.rebuilds
-        self.env.destroy()
-        self.env = make_environment(self.builder, self.model, self.state, self.dt, capacity=cap)
-        self.env.grid_growths = grown
+    def _grow_grid(self, overflow: int) -> None:
+        """A grid cell (bit 1 of ``overflow``) or a neighbour list (bit 2) overflowed, caught
+        before any force used the lists: double what overflowed and recompile; the next step
+        rebuilds. The rebuild and growth counters carry over."""
         from .environment.contacts import REBUILDS
+
+        self.regrow(self.env.capacity * (2 if overflow & 1 else 1),
+                    self.env.list_capacity * (2 if overflow & 2 else 1))
+        self.env.grid_growths += 1
+
+    def regrow(self, capacity: int, list_capacity: int, keep_counters: bool = True) -> None:
+        """Rebuild the environment with these grid-cell and neighbour-list capacities."""
+        from .environment import make_environment
+        from .environment.contacts import REBUILDS
+
+        grown = self.env.grid_growths if keep_counters else 0
+        rebuilds = self.env.contacts.rebuilds if keep_counters else 0
+        self.env.destroy()
+        self.env = make_environment(self.builder, self.model, self.state, self.dt, capacity=capacity,
+                                    list_capacity=list_capacity)
+        self.env.grid_growths = grown
         self.env.contacts.flags[REBUILDS] = rebuilds
         self._tree.destroy()
         self._build()
@@ -231,6 +242,11 @@ class Solver:
 
         self._init_dprev = init_dprev if has_damp and has_links else None
 
+        @ti.func
+        def going(step):
+            """No mass blew up before ``step`` (a blow-up stops every execution after its step)."""
+            return blowup[None] >= ti.cast(step, ti.i64) * n
+
         if serial:
             @ti.kernel
             def advance_serial(b0: ti.i32, step0: ti.i32, nsteps: ti.i32) -> ti.i32:
@@ -238,6 +254,8 @@ class Solver:
                 blow-up or a grid overflow)."""
                 s = 0
                 while s < nsteps:
+                    if not going(step0 + s):
+                        break
                     bp = (b0 + s) % 3
                     bc = (b0 + s + 1) % 3
                     bn = (b0 + s + 2) % 3
@@ -248,8 +266,6 @@ class Solver:
                     for i in range(n):
                         mass_step(i, bp, bc, bn, step0 + s)
                     s += 1
-                    if blowup[None] != ti.i64(NO_BLOWUP):
-                        break
                 return s
 
             self._advance = advance_serial
@@ -263,9 +279,9 @@ class Solver:
                 for s in ti.static(range(fused)):
                     bp, bc, bn = (b0 + s) % 3, (b0 + s + 1) % 3, (b0 + s + 2) % 3
                     if ti.static(has_env):
-                        prestep(bc, s < count, s)
+                        prestep(bc, s < count and going(step0 + s), s)
                     for i in range(n):
-                        if s < count and not halted():
+                        if s < count and not halted() and going(step0 + s):
                             mass_step(i, bp, bc, bn, step0 + s)
                 out = 0
                 if ti.static(has_contacts):
@@ -298,19 +314,31 @@ class Solver:
         if self.execution == "serial":
             self.launches["serial"] += 1
             done = int(self._advance(S.b_prev, S.step, k))
-            overflow = done < k and int(S.blowup[None]) == NO_BLOWUP
+            overflow = 0
+            if done < k and int(S.blowup[None]) == NO_BLOWUP:
+                from .environment.contacts import OVERFLOW
+                overflow = int(self.contacts.flags[OVERFLOW])
         else:
             self.launches["fused"] += 1
-            overflow = bool(self._advance(S.b_prev, S.step, k))
+            overflow = int(self._advance(S.b_prev, S.step, k))
             done = k
             if overflow:
                 from .environment.contacts import STEPS_DONE
                 done = int(self.contacts.flags[STEPS_DONE])
+            code = int(S.blowup[None])
+            if code != NO_BLOWUP:  # like the serial loop: stop after the step that blew up
+                done = max(0, min(done, code // self.model.n - S.step + 1))
         S.cur = (S.cur + done) % 3
         S.step += done
         if overflow:
-            self._grow_grid()
+            self._grow_grid(overflow)
         return done
+
+    def serial_chunk(self) -> int:
+        """Steps per serial launch: about SERIAL_WORK link and mass evaluations (tens of ms), so
+        Ctrl-C is seen between launches, at most SERIAL_CHUNK."""
+        work = self.model.n_entries + self.model.n
+        return int(max(16, min(SERIAL_CHUNK, SERIAL_WORK // max(1, work))))
 
     def compile_kernels(self) -> int:
         """Compile the step kernel (and the damped-length initialiser) by launching it once;
@@ -323,7 +351,7 @@ class Solver:
         """Advance ``nsteps`` steps. Positions stay on the device."""
         S = self.state
         self._prepare()
-        chunk = SERIAL_CHUNK if self.execution == "serial" else self.fused
+        chunk = self.serial_chunk() if self.execution == "serial" else self.fused
         done = 0
         while done < nsteps:
             done += self._launch(min(chunk, nsteps - done))

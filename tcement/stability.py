@@ -89,3 +89,22 @@ def describe_mass_links(i: int, table, limit: int = 8) -> str:
                      f"(k={kmax[l]:.4g} N/m, z={table.z[l]:.4g} N*s/m)")
     more = f" and {len(sel) - limit} more" if len(sel) > limit else ""
     return f"{len(sel)} links: " + "; ".join(parts) + more
+
+
+def scene_report(builder) -> StabilityReport:
+    """The bound of a scene under construction (numpy only): its links, the ground, the worst
+    case of contacts, foundation springs and the medium, per mass."""
+    table = builder.link_table()
+    extra_k = np.zeros(builder.mass_count)
+    extra_z = np.full(builder.mass_count, builder.medium_damping)
+    for part in (builder.ground, builder.collisions):
+        if part is not None:
+            k, z = part.stiffness_bound(builder)
+            extra_k += k
+            extra_z += z
+    for ids, k, z in builder.fastened:
+        if k is not None:
+            extra_k[ids] += k
+            extra_z[ids] += z
+    sk, sz = per_mass_sums(builder.mass_count, table, extra_k, extra_z)
+    return max_stable_dt(builder.masses(), builder.fixed(), sk, sz)

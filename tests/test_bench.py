@@ -60,3 +60,39 @@ def test_work_precision_and_outputs(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "## Targets" in report and "convergence order" in report and "| f64 |" in report
     assert (tmp_path / "work_precision.png").exists() and (tmp_path / "scaling.png").exists()
+
+
+def test_peers_section_skips_with_one_reason_without_lammps(monkeypatch, capsys):
+    import importlib.util
+
+    from tcement import bench_peers
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "lammps" else real(name, *a))
+    rows, summary, notes = bench_peers.peers(seconds=0.01, sizes=("small",), repeats=1)
+    assert rows == [] and summary == {}
+    assert notes == ["skipped: LAMMPS is not installed (pip install -e '.[peers]')"]
+    out = capsys.readouterr().out.splitlines()
+    assert out == ["  peers skipped: LAMMPS is not installed (pip install -e '.[peers]')"]
+
+
+def test_report_has_the_peers_links_and_vulkan_sections(tmp_path):
+    """The report's "vs LAMMPS", damped-links and Vulkan sections from rows of the shapes the
+    sections write (numbers made up: only the layout is checked)."""
+    from tcement import bench_report
+
+    data = {"machine": {}, "sections": {"peers": {"notes": []}, "links": {"notes": []},
+                                         "vulkan": {"notes": ["lavapipe"]}},
+            "summary": {"peers": {"small_f32": {"masses": 1600, "tcement": 2e8, "tcement_threads": 1,
+                                                "tcement_execution": "serial", "lammps": 1e8, "lammps_threads": 2,
+                                                "ratio": 2.0}},
+                        "links": {"ratio": 1.5}},
+            "rows": [{"section": "links", "case": "links_wall_15603", "masses": 15603, "links": 68964,
+                      "threads_setting": None, "execution": "serial", "steps_per_s": 500.0,
+                      "link_steps_per_s": 500.0 * 68964},
+                     {"section": "vulkan", "case": "vulkan_column", "masses": 419, "steps_per_s": 900.0,
+                      "broken_links": 54, "device": "lavapipe"}]}
+    text = "\n".join(bench_report._peers_links_vulkan(data))
+    assert "## vs LAMMPS" in text and "| small | 1,600 | f32 | 200.0 M | 1 (serial) | 100.0 M | 2 | 2.00x |" in text
+    assert "Damped wall / bare lattice: x1.50" in text and "| links_wall_15603 | 15,603 | 68,964 | auto | serial |" in text
+    assert "## Vulkan" in text and "| vulkan_column | 419 | 900 | 54 | lavapipe |" in text

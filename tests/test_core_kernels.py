@@ -88,7 +88,8 @@ SCRIPT = textwrap.dedent("""
     b = mixed_network(np.random.default_rng(7), n=400, nl=2400)
     sim = b.finalize(dt=2e-4, precision=sys.argv[1], threads=int(sys.argv[2]), check_stability=False,
                      execution=sys.argv[4])
-    assert sim.execution["mode"] == {"auto": "serial" if sys.argv[2] == "1" else "parallel"}.get(sys.argv[4], sys.argv[4])
+    want = sys.argv[4] if sys.argv[4] != "auto" else ("serial" if sys.argv[2] == "1" else "parallel")
+    assert sim.execution["mode"] == want, sim.execution
     sim.step(10_000)
     np.save(sys.argv[3], np.concatenate([sim.positions(), sim.previous_positions()]))
 """)

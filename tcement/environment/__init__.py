@@ -1,26 +1,30 @@
 """Environment interactions of every mass, assembled only when a scene has them: the ground
 plane with dry friction and the foundation springs (:mod:`.ground`), and contacts between atoms
-on a device-side grid (:mod:`.contacts`)."""
+on a device-side grid (:mod:`.contacts`). Their parameters (:mod:`.params`) import without
+Taichi, so validating a config does not start it."""
 
 import numpy as np
 
-from .contacts import KISSING, MAX_NEIGHBOURS, Collisions, ContactGrid, collide_mask  # noqa: F401
-from .ground import DryFriction, Ground, Supports  # noqa: F401
+from .params import KISSING, MAX_NEIGHBOURS, Collisions, DryFriction, Ground  # noqa: F401
 
 
 class Environment:
     """Device side of the environment of one model: the supports (ground, friction, foundation
     springs) and the contact grid, and the Taichi funcs the solver calls for each mass."""
 
-    def __init__(self, builder, model, state, dt, capacity=None):
+    def __init__(self, builder, model, state, dt, capacity=None, list_capacity=None):
+        from .contacts import ContactGrid
+        from .ground import Supports
+
         self.builder = builder
         self.model = model
         c = builder.collisions
         self.supports = Supports(builder, model, dt, c.radius if c is not None else 0.0)
-        self.contacts = ContactGrid(builder, model, state, dt, capacity) if c is not None else None
+        self.contacts = ContactGrid(builder, model, state, dt, capacity, list_capacity) if c is not None else None
         self.has_contacts = self.contacts is not None
         self.active = self.supports.active or self.has_contacts
         self.capacity = self.contacts.capacity if self.has_contacts else 1
+        self.list_capacity = self.contacts.list_capacity if self.has_contacts else 1
         self.grid_growths = 0
 
     def destroy(self):
@@ -90,9 +94,9 @@ def contact_energy(env, x) -> float:
     return env.contacts.energy(x) if env.has_contacts else 0.0
 
 
-def make_environment(builder, model, state, dt, capacity=None):
+def make_environment(builder, model, state, dt, capacity=None, list_capacity=None):
     """Return the device environment for the solver, or None when the scene has none."""
     has_springs = any(k is not None for _, k, _ in builder.fastened)
     if builder.ground is None and builder.collisions is None and not has_springs:
         return None
-    return Environment(builder, model, state, dt, capacity=capacity)
+    return Environment(builder, model, state, dt, capacity=capacity, list_capacity=list_capacity)

@@ -22,41 +22,14 @@ import taichi as ti
 from .. import links as L
 from ..model import fill_field
 
-MAX_NEIGHBOURS = 32  # initial length of a mass's neighbour list (grows on overflow)
-KISSING = 12  # worst-case simultaneous contacts per mass counted in the stability bound
+from .params import KISSING, MAX_NEIGHBOURS, Collisions  # noqa: F401  (re-exported)
 
 # Slots of ContactGrid.flags (i32).
-OVERFLOW = 0  # a cell or a neighbour list overflowed at the last rebuild
+OVERFLOW = 0  # bits: 1 a grid cell, 2 a neighbour list overflowed at the last rebuild
 NEED_REBUILD = 1  # a mass moved more than half the skin since the last build (or none yet)
 REBUILDS = 2  # rebuilds so far
 STEPS_DONE = 3  # steps a fused parallel launch completed before an overflow stopped it
 N_FLAGS = 4
-
-
-class Collisions:
-    """Contact parameters: a (visco-elastic) buffer law, default radius m, skin m, capacity."""
-
-    def __init__(self, params, radius=None, skin=None, cell_capacity=32, broad_phase="grid"):
-        if broad_phase not in ("grid", "brute"):
-            raise ValueError(f"broad_phase must be 'grid' or 'brute' (O(N^2), for tests), got {broad_phase!r}")
-        self.broad_phase = broad_phase
-        self.params = params
-        self.stiffness = float(np.asarray(params.stiffness))
-        self.damping = float(np.asarray(getattr(params, "damping", 0.0)))
-        r = 0.5 * float(np.asarray(params.threshold)) if radius is None else float(radius)
-        if not np.isfinite(r) or r <= 0:
-            raise ValueError(f"collision radius must be > 0 m, got {radius!r}")
-        self.radius = r
-        self.skin = r if skin is None else float(skin)
-        if not np.isfinite(self.skin) or self.skin <= 0:
-            raise ValueError(f"collision skin must be > 0 m, got {skin!r}")
-        if int(cell_capacity) < 4:
-            raise ValueError("cell_capacity must be >= 4")
-        self.cell_capacity = int(cell_capacity)
-
-    def stiffness_bound(self, builder):
-        n = builder.mass_count
-        return np.full(n, KISSING * self.stiffness), np.full(n, KISSING * self.damping)
 
 
 def _field(fb, dtype, n, vec=0):
@@ -75,9 +48,9 @@ def collide_mask(builder) -> np.ndarray:
 
 class ContactGrid:
     """Device side of the contacts of one model: grid, neighbour lists, flags and force funcs.
-    ``capacity``: entries per grid cell (the neighbour lists get capacity/32 x 32)."""
+    ``capacity``: entries per grid cell; ``list_capacity``: entries per neighbour list."""
 
-    def __init__(self, builder, model, state, dt, capacity=None):
+    def __init__(self, builder, model, state, dt, capacity=None, list_capacity=None):
         c = builder.collisions
         n = model.n
         R = model.real
@@ -106,7 +79,7 @@ class ContactGrid:
             dims = np.maximum(np.ceil((hi - lo) / cell).astype(np.int64), 1)
         self.cell, self.origin, self.dims = cell, lo, dims
         self.capacity = int(capacity or c.cell_capacity)
-        self.list_capacity = int(capacity // 32 * MAX_NEIGHBOURS) if capacity else MAX_NEIGHBOURS
+        self.list_capacity = max(int(list_capacity or MAX_NEIGHBOURS), MAX_NEIGHBOURS)
         self.ncell = int(np.prod(dims))
 
         fb = ti.FieldsBuilder()
@@ -241,7 +214,7 @@ class ContactGrid:
                         if slot < cap:
                             cell_items[c * cap + slot] = i
                         else:
-                            flags[OVERFLOW] = 1
+                            ti.atomic_or(flags[OVERFLOW], 1)
                             flags[STEPS_DONE] = sidx
             for c in range(ncell):
                 if on(active):
@@ -268,7 +241,7 @@ class ContactGrid:
                                                 nbr_list[i * ncap + cnt] = j
                                             cnt += 1
                         if cnt > ncap:
-                            flags[OVERFLOW] = 1
+                            ti.atomic_or(flags[OVERFLOW], 2)
                             flags[STEPS_DONE] = sidx
                             cnt = ncap
                         sort_slice(nbr_list, i * ncap, cnt)
@@ -282,7 +255,7 @@ class ContactGrid:
                                 nbr_cement[i * ncap + a] = cl
                     nbr_count[i] = cnt
             for _ in range(1):
-                if on(active):
+                if on(active) and flags[OVERFLOW] == 0:  # count only rebuilds that succeeded
                     flags[REBUILDS] += 1
                     flags[NEED_REBUILD] = 0
 
@@ -291,7 +264,7 @@ class ContactGrid:
             if ti.static(brute):
                 pass
             elif ti.static(serial_rebuild):
-                if active and flags[NEED_REBUILD] != 0:
+                if active and flags[NEED_REBUILD] != 0 and flags[OVERFLOW] == 0:
                     rebuild_loops(bx, active, sidx)
             else:
                 rebuild_loops(bx, active, sidx)

@@ -9,53 +9,11 @@ stays under ``static * f_n`` (sticking, no creep at all); otherwise the mass sli
 springs from each mass to the point where it was fastened.
 """
 
-from dataclasses import dataclass
-
 import numpy as np
 import taichi as ti
 
 from ..model import fill_field
-
-
-@dataclass(frozen=True)
-class DryFriction:
-    """Dry friction coefficients (dimensionless): stick below ``static`` * N, slide with ``kinetic`` * N."""
-
-    static: float = 0.6
-    kinetic: float = 0.5
-
-    def __post_init__(self):
-        for name in ("static", "kinetic"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
-                raise ValueError(f"DryFriction.{name} must be a finite number >= 0, got {v!r}")
-        if self.kinetic > self.static:
-            raise ValueError(f"DryFriction: kinetic ({self.kinetic}) must not exceed static ({self.static})")
-
-
-class Ground:
-    """Ground plane parameters: height m, stiffness N/m, damping N*s/m, friction, radius m."""
-
-    def __init__(self, height=0.0, stiffness=1e4, damping=1.0, friction=None, radius=None):
-        for name, v in (("height", height), ("stiffness", stiffness), ("damping", damping)):
-            if not isinstance(v, (int, float)) or not np.isfinite(v):
-                raise ValueError(f"ground {name} must be a finite number, got {v!r}")
-        if stiffness <= 0 or damping < 0:
-            raise ValueError(f"ground stiffness must be > 0 and damping >= 0, got {stiffness!r}, {damping!r}")
-        if friction is not None and not isinstance(friction, DryFriction):
-            raise ValueError("ground friction must be tc.DryFriction(...) or None")
-        if radius is not None and (not np.isfinite(radius) or radius < 0):
-            raise ValueError(f"ground radius must be >= 0 m, got {radius!r}")
-        self.height = float(height)
-        self.stiffness = float(stiffness)
-        self.damping = float(damping)
-        self.friction = friction
-        self.radius = radius
-        self.mass_id = -1
-
-    def stiffness_bound(self, builder):
-        n = builder.mass_count
-        return np.full(n, self.stiffness), np.full(n, self.damping)
+from .params import DryFriction, Ground  # noqa: F401  (re-exported)
 
 
 def _field(fb, dtype, n, vec=0):

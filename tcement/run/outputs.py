@@ -22,7 +22,7 @@ RUN_DEPENDENT_KEYS = ("build_time_s", "sim_wall_s", "wall_time_s", "steps_per_s"
 
 CHECKPOINT_DIR = "checkpoint"
 CHECKPOINT_FILE = "state.npz"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2  # 2: damped-link lengths and the device-side contact grid state
 
 
 class OutputExists(FileExistsError):
