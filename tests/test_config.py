@@ -3,13 +3,15 @@
 from pathlib import Path
 
 import pytest
+import yaml
 
 import tcement as tc
 from tcement import config as C
 from tcement import scenes as S
 
 ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
+# scene configs only: configs/sweep_*.yaml are parameter studies for `tcement sweep` (base + vary)
+CONFIGS = [p for p in sorted((ROOT / "configs").glob("*.yaml")) if "vary" not in (yaml.safe_load(p.read_text()) or {})]
 MINIMAL = "scene:\n  blocks:\n    - atom: {type: cube}\n"
 
 
