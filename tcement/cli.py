@@ -1,4 +1,4 @@
-"""``tcement`` command line: ``validate``, ``run``, ``atoms``, ``bench``, ``sweep``.
+"""``tcement`` command line: ``validate``, ``run``, ``atoms``, ``bench``, ``sweep``, ``export``.
 
 Exit codes: 0 success; 2 bad input (config, options, existing output folder, missing file);
 1 a run that failed (blow-up, engine error); 130 interrupted. Errors are one line on stderr,
@@ -66,9 +66,24 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar and no summary line")
     r.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
                    help="also show Taichi's version banner (on stderr)")
+    r.add_argument("--trajectory", action="store_true", default=None,
+                   help="also write trajectory.h5, every frame (output.trajectory: true)")
     a = sub.add_parser("atoms", help="print the atom catalogue (masses, links, lengths)",
                        description="The atoms of tcement.atoms: masses, links, distinct rest lengths.")
     a.add_argument("--json", action="store_true", help="JSON instead of a table")
+    e = sub.add_parser("export", help="export a run's trajectory.h5 to USD, VTK or extended XYZ",
+                       description="Export the trajectory.h5 of RUN_DIR (a run made with --trajectory) to USD "
+                                   "(Blender, Houdini), VTK (.vtp series + .pvd, ParaView) or extended XYZ (OVITO, "
+                                   "ASE), by default into RUN_DIR/export/. usd and vtk need the 'export' extra.")
+    e.add_argument("run_dir", metavar="RUN_DIR", help="a run's output folder holding trajectory.h5")
+    e.add_argument("--to", required=True, choices=("usd", "vtk", "xyz"), help="output format")
+    e.add_argument("--out", metavar="PATH", help="output file (usd, xyz) or folder (vtk); default "
+                                                 "RUN_DIR/export/<name>.usd, <name>_vtk/, <name>.xyz")
+    e.add_argument("--frames", metavar="A:B:S", help="frames A, A+S, ... before B (B excluded, each part optional; "
+                                                     "default every frame)")
+    e.add_argument("--force", action="store_true", help="replace an existing output")
+    e.add_argument("--points", action="store_true", help="usd: masses as Points with widths instead of one "
+                                                         "mesh per atom")
     from .sweep.command import add_parser as _add_sweep
 
     _add_sweep(sub, _add_set)
@@ -121,7 +136,8 @@ def cmd_run(ns) -> int:
         clash = [opt for opt, v in (("--out", ns.out), ("--set", ns.overrides), ("--force", ns.force),
                                     ("--no-video", ns.no_video), ("--frames-only", ns.frames_only),
                                     ("--frame", ns.frame is not None), ("--arch", ns.arch),
-                                    ("--checkpoint-every", ns.checkpoint_every is not None)) if v]
+                                    ("--checkpoint-every", ns.checkpoint_every is not None),
+                                    ("--trajectory", ns.trajectory)) if v]
         if clash:
             raise _UsageError(f"run --resume continues a run with the options it was started with; "
                               f"{', '.join(clash)} cannot be given with it")
@@ -141,7 +157,8 @@ def cmd_run(ns) -> int:
         frames, video = True, False
     progress = False if ns.quiet else None
     summary = run(cfg, out_dir=ns.out, force=ns.force, render=render, frames=frames, video=video,
-                  still_at=ns.frame, arch=ns.arch, progress=progress, checkpoint_every=ns.checkpoint_every)
+                  still_at=ns.frame, arch=ns.arch, progress=progress, checkpoint_every=ns.checkpoint_every,
+                  trajectory=ns.trajectory)
     _print_summary(ns, summary)
     return 0
 
@@ -173,6 +190,14 @@ def cmd_sweep(ns) -> int:
     from .sweep.command import cmd_sweep as run_sweep_command
 
     return run_sweep_command(ns)
+
+
+def cmd_export(ns) -> int:
+    from .export import export
+
+    path = export(ns.run_dir, ns.to, out=ns.out, frames=ns.frames, force=ns.force, points=ns.points)
+    print(f"{ns.to}: {path}")
+    return 0
 
 
 def cmd_bench(ns) -> int:
@@ -223,7 +248,7 @@ def main(argv=None) -> int:
 
     try:
         return {"validate": cmd_validate, "run": cmd_run, "atoms": cmd_atoms, "bench": cmd_bench,
-                "sweep": cmd_sweep}[ns.cmd](ns)
+                "sweep": cmd_sweep, "export": cmd_export}[ns.cmd](ns)
     except KeyboardInterrupt as e:  # RunInterrupted says where the checkpoint is
         _err(str(e) or "interrupted")
         return 130

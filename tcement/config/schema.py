@@ -355,6 +355,8 @@ class OutputSpec(_Spec):
     checkpoint_every: Int = _f(25, "save the full run state to checkpoint/ every this many frames, so a "
                                    "stopped run continues with `tcement run --resume DIR` (0: never); "
                                    "removed when the run ends well", ge=0, le=10**7)
+    trajectory: Bool = _f(False, "write trajectory.h5 (HDF5: positions, velocities and fragments of every frame, "
+                                 "link breaks), flushed each frame; `tcement export` turns it into USD, VTK or XYZ")
 
     @field_validator("resolution")
     @classmethod

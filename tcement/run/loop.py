@@ -15,6 +15,7 @@ from .outcome import METRIC_COLUMNS, Tracker
 from .outputs import (CHECKPOINT_DIR, CHECKPOINT_VERSION, NoCheckpoint, _atomic_write, _csv_text, _json_safe,
                       _save_npz, load_checkpoint, prepare_output, save_checkpoint_files)
 from .rendering import _Render
+from .trajectory import TRAJECTORY_FILE, TrajectoryWriter
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -23,13 +24,16 @@ class RunInterrupted(KeyboardInterrupt):
 
 def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: bool | None = None,
         video: bool | None = None, still_at: float | None = None, arch: str | None = None,
-        progress: bool | None = None, log=None, checkpoint_every: int | None = None) -> dict:
+        progress: bool | None = None, log=None, checkpoint_every: int | None = None,
+        trajectory: bool | None = None) -> dict:
     """Run ``cfg`` headless and write its outputs into ``out_dir`` (default ``renders/<name>/``).
 
     render: False skips rendering altogether; frames / video default to the config's output
     section. still_at (s since release): stop there and write ``still_<t>.png`` (no video, no
     checkpoint). checkpoint_every (frames; default ``output.checkpoint_every``, 0 = off): save
-    the run's state to ``checkpoint/`` so :func:`resume` can continue it. progress: a tqdm bar
+    the run's state to ``checkpoint/`` so :func:`resume` can continue it. trajectory (default
+    ``output.trajectory``): write ``trajectory.h5`` frame by frame (see
+    :mod:`tcement.run.trajectory`). progress: a tqdm bar
     (default: only when stdout is a terminal). log: one-line messages (default: print to
     stderr). Returns the summary dict (also written to summary.json). Raises OutputExists,
     ConfigError, ValueError (engine), SimulationBlowUp (after writing what was measured),
@@ -54,7 +58,8 @@ def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: boo
     _atomic_write(out / "config.resolved.yaml",
                   dump_config(cfg, {"tcement_version": __version__, "seed": s.seed, "source": cfg._source}))
     plan = {"render": bool(render), "frames": frames, "video": video, "still_at": still_at,
-            "arch": arch or s.arch, "checkpoint_every": every}
+            "arch": arch or s.arch, "checkpoint_every": every,
+            "trajectory": bool(getattr(o, "trajectory", False) if trajectory is None else trajectory)}
     return _execute(cfg, out, plan, progress, log)
 
 
@@ -118,15 +123,22 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
                            start=first if checkpoint is not None else 0)
     if render and renderer is None and not (frames or video):
         log("rendering off (output.frames and output.video are false)")
+    traj = None
     if checkpoint is not None:
         sim.set_state(snap)
         tracker.set_state(trk, meta["tracker"])
         rows = meta["rows"]
+        if plan.get("trajectory"):
+            traj = TrajectoryWriter.reopen(out / TRAJECTORY_FILE, sim, first)
         log(f"resuming {cfg.name} at frame {first} of {nframes} (t = {rows[-1]['t']:.4g} s)")
     else:
+        if plan.get("trajectory"):
+            traj = TrajectoryWriter.create(out / TRAJECTORY_FILE, sim, cfg, steps_per_frame, __version__)
         rows = [tracker.measure(0)]
         if renderer is not None:
             renderer.add(sim)
+        if traj is not None:
+            _traj_add(traj, tracker, rows[-1], sim)
     steps0 = int(meta["steps0"]) if checkpoint is not None else sim.steps
 
     def save_checkpoint(frame: int) -> None:
@@ -160,6 +172,8 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
             rows.append(tracker.measure(f))
             if renderer is not None:
                 renderer.add(sim)
+            if traj is not None:
+                _traj_add(traj, tracker, rows[-1], sim)
             if every and f % every == 0 and f < nframes:
                 save_checkpoint(f)
                 last_ck = f
@@ -173,6 +187,8 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
             bar.close()
         if renderer is not None:
             renderer.close(discard=True)
+        if traj is not None:
+            traj.close()
         sim.close()
         where = (f"the last checkpoint is frame {last_ck}: continue with `tcement run --resume {out}`"
                  if last_ck is not None else "no checkpoint was written yet")
@@ -193,6 +209,8 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
             write_png(still_path, img)
     if renderer is not None:
         renderer.close(discard=error is not None)
+    if traj is not None:
+        traj.close(complete=error is None)
     wall = time.perf_counter() - t_start
     steps = sim.steps - steps0
     sess_steps = sim.steps - sess_steps0
@@ -248,6 +266,8 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
         "grid": stats,
         "rendered_frames": (renderer.count + renderer.replayed) if renderer is not None else 0,
         "render_time_s": renderer.frame_s if renderer is not None else 0.0,
+        "trajectory": TRAJECTORY_FILE if traj is not None else None,
+        "trajectory_time_s": traj.write_s if traj is not None else 0.0,
         "still": str(still_path) if still_path else None,
         "error": None if error is None else f"{type(error).__name__}: {error}",
     }
@@ -270,3 +290,8 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
         shutil.rmtree(out / CHECKPOINT_DIR)
     summary["out_dir"] = str(out)
     return summary
+
+
+def _traj_add(traj, tracker, row, sim) -> None:
+    """One frame of trajectory.h5 from what the tracker has just measured."""
+    traj.add(row["t"], sim.steps, tracker.last_x, tracker.last_v, tracker.last.get("frags", []), row["broken_links"])

@@ -177,6 +177,7 @@ class Tracker:
             "main_slide_m": slide, "main_height_m": height, "foundation_displacement_m": fd,
         }
         self.last = {"frags": frags, "att": att, "main": main}
+        self.last_x, self.last_v = x, v  # read by the trajectory writer (no second copy from the device)
         return row
 
     # ---------------------------------------------------------------- outcomes

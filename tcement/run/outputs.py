@@ -13,12 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-OUTPUT_NAMES = ("metrics.csv", "summary.json", "breaks.csv", "config.resolved.yaml", "state_final.npz")
+OUTPUT_NAMES = ("metrics.csv", "summary.json", "breaks.csv", "config.resolved.yaml", "state_final.npz",
+                "trajectory.h5")
 
 #: Keys of summary.json that say how the run went on this machine (timings, resuming), not what
 #: was simulated: everything else is identical between an uninterrupted and a resumed run.
 RUN_DEPENDENT_KEYS = ("build_time_s", "sim_wall_s", "wall_time_s", "steps_per_s", "render_time_s",
-                      "resumed_from_frame", "out_dir", "execution")
+                      "resumed_from_frame", "out_dir", "execution", "trajectory_time_s")
 
 CHECKPOINT_DIR = "checkpoint"
 CHECKPOINT_FILE = "state.npz"
@@ -49,7 +50,7 @@ def _atomic_write(path: Path, text: str) -> None:
 
 def prepare_output(out: Path, force: bool) -> Path:
     """Create ``out``; refuse an existing non-empty folder unless ``force`` (then only the files a
-    run writes are removed: frames/, plots/, *.mp4 and the four data files)."""
+    run writes are removed: frames/, plots/, checkpoint/, export/, *.mp4 and the data files)."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise OutputExists(f"{out}: exists and is not a folder")
@@ -59,7 +60,7 @@ def prepare_output(out: Path, force: bool) -> Path:
                                "it or --out DIR for another one")
         for name in OUTPUT_NAMES:
             (out / name).unlink(missing_ok=True)
-        for sub in ("frames", "plots", CHECKPOINT_DIR):
+        for sub in ("frames", "plots", CHECKPOINT_DIR, "export"):  # export/: made from the old trajectory
             p = out / sub
             if p.is_symlink():  # never follow a link out of the folder the user named
                 p.unlink()
