@@ -126,13 +126,14 @@ def test_sigkill_leaves_a_readable_trajectory_and_resume_continues_it(tmp_path):
     base = [MEDIUM, "--set", "simulation.duration=0.8", "--set", "output.plots=false", "--no-video", "--quiet",
             "--trajectory"]
     ref = tmp_path / "ref"
-    rc, _, err = cli("run", *base, "--out", ref, "--checkpoint-every", "5")
+    rc, _, err = cli("run", *base, "--out", ref, "--checkpoint-every", "4")
     assert rc == 0, err
     cut = tmp_path / "cut"
     proc = subprocess.Popen([sys.executable, "-m", "tcement.cli", "run", *map(str, base), "--out", str(cut),
-                             "--checkpoint-every", "3"], cwd=ROOT, env=_env(), stdout=subprocess.DEVNULL,
+                             "--checkpoint-every", "5"], cwd=ROOT, env=_env(), stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
     ck = cut / "checkpoint" / "state.npz"
+    h5 = cut / "trajectory.h5"
 
     def ck_frame():
         try:
@@ -141,24 +142,35 @@ def test_sigkill_leaves_a_readable_trajectory_and_resume_continues_it(tmp_path):
         except Exception:
             return -1
 
+    def traj_frames():  # peeks at the file being written (no lock); a failed read counts as none
+        try:
+            with h5py.File(h5, "r", locking=False) as f:
+                return int(f.attrs["n_frames"])
+        except Exception:
+            return -1
+
     t0 = time.monotonic()
-    while ck_frame() < 9:
+    # kill two frames or more past a checkpoint (and two before the next), so that the resume has
+    # frames to cut away
+    while not (ck_frame() >= 5 and traj_frames() >= ck_frame() + 3):
         assert proc.poll() is None, f"the run ended before the kill: {proc.stderr.read()}"
         assert time.monotonic() - t0 < 240, "timed out waiting for the run"
-        time.sleep(0.05)
+        time.sleep(0.02)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=60)
     assert proc.returncode == -signal.SIGKILL and not (cut / "summary.json").exists()
-    with h5py.File(ref / "trajectory.h5", "r") as fr, h5py.File(cut / "trajectory.h5", "r") as fc:
+    last_ck = ck_frame()
+    with h5py.File(ref / "trajectory.h5", "r") as fr, h5py.File(h5, "r") as fc:
         n = int(fc.attrs["n_frames"])
-        assert not fc.attrs["complete"] and 10 <= n < int(fr.attrs["n_frames"]) == 21
+        assert not fc.attrs["complete"] and last_ck + 2 <= n < int(fr.attrs["n_frames"]) == 21
         for k in ("positions", "velocities", "fragment", "time", "step"):
+            assert fc["frames"][k].shape[0] >= n
             assert np.array_equal(fc["frames"][k][:n], fr["frames"][k][:n]), k
     rc, _, err = cli("run", "--resume", cut, "--quiet")
     assert rc == 0, err
     assert_same_h5(ref / "trajectory.h5", cut / "trajectory.h5")
     s = json.loads((cut / "summary.json").read_text())
-    assert s["resumed_from_frame"] >= 9 and s["trajectory"] == "trajectory.h5"
+    assert s["resumed_from_frame"] == last_ck and s["trajectory"] == "trajectory.h5"
 
 
 def test_resume_refuses_a_missing_trajectory_in_one_line(tmp_path, monkeypatch):
