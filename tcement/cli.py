@@ -149,7 +149,8 @@ def cmd_run(ns) -> int:
         raise _UsageError("run needs a CONFIG (or --resume DIR)")
     if ns.checkpoint_every is not None and ns.checkpoint_every < 0:
         raise _UsageError(f"--checkpoint-every must be a number of frames >= 0, got {ns.checkpoint_every}")
-    cfg = load_config(ns.config, ns.overrides)
+    overrides = list(ns.overrides) + (["output.trajectory=true"] if ns.trajectory else [])
+    cfg = load_config(ns.config, overrides)  # --trajectory as a config value: config.resolved.yaml says so
     render = not ns.no_video
     frames = None
     video = None
@@ -157,8 +158,7 @@ def cmd_run(ns) -> int:
         frames, video = True, False
     progress = False if ns.quiet else None
     summary = run(cfg, out_dir=ns.out, force=ns.force, render=render, frames=frames, video=video,
-                  still_at=ns.frame, arch=ns.arch, progress=progress, checkpoint_every=ns.checkpoint_every,
-                  trajectory=ns.trajectory)
+                  still_at=ns.frame, arch=ns.arch, progress=progress, checkpoint_every=ns.checkpoint_every)
     _print_summary(ns, summary)
     return 0
 

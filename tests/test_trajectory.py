@@ -128,6 +128,7 @@ def test_sigkill_leaves_a_readable_trajectory_and_resume_continues_it(tmp_path):
     ref = tmp_path / "ref"
     rc, _, err = cli("run", *base, "--out", ref, "--checkpoint-every", "4")
     assert rc == 0, err
+    assert "\n  trajectory: true\n" in (ref / "config.resolved.yaml").read_text()  # --trajectory is recorded
     cut = tmp_path / "cut"
     proc = subprocess.Popen([sys.executable, "-m", "tcement.cli", "run", *map(str, base), "--out", str(cut),
                              "--checkpoint-every", "5"], cwd=ROOT, env=_env(), stdout=subprocess.DEVNULL,

@@ -40,6 +40,7 @@ giving the same datasets as an uninterrupted run.
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -49,8 +50,8 @@ __all__ = ["TRAJECTORY_FILE", "TRAJECTORY_FORMAT", "TRAJECTORY_VERSION", "Trajec
 TRAJECTORY_FILE = "trajectory.h5"
 TRAJECTORY_FORMAT = "tcement-trajectory"
 TRAJECTORY_VERSION = 1
-#: gzip level of the per-frame arrays (1: fast; with the shuffle filter float32 positions compress
-#: about 2x at a small fraction of a frame's step time).
+#: gzip level of the per-frame arrays (1: the fastest; with the shuffle filter the hexa wall's
+#: float32 positions and velocities shrink by about 1.2x, any gzip reader opens them).
 GZIP_LEVEL = 1
 
 
@@ -80,12 +81,11 @@ class TrajectoryWriter:
     """Appends one frame at a time to ``path`` and flushes it. Make it with :meth:`create` (a new
     run) or :meth:`reopen` (``--resume``: the file cut back to ``frames`` frames)."""
 
-    def __init__(self, f, sim, n_atoms_col: np.ndarray):
+    def __init__(self, f, sim, atom_ids: np.ndarray):
         self.f = f
         self.sim = sim
-        self.atom_ids = n_atoms_col
-        self.atom_col = {int(a): k for k, a in enumerate(n_atoms_col)}
-        self.support = set(int(a) for a in sim.support_atoms())
+        self.atom_ids = atom_ids
+        self.atom_col = {int(a): k for k, a in enumerate(atom_ids)}
         self._breaks_seen = -1
         self.write_s = 0.0
 
@@ -218,9 +218,7 @@ class TrajectoryWriter:
         """Append one frame: time (s since release), step, positions and velocities ((N, 3), m and
         m/s), the fragments (lists of atom ids) and the count of broken links (the break steps are
         read again only when it changed). Flushed before returning."""
-        import time as _time
-
-        t0 = _time.perf_counter()
+        t0 = time.perf_counter()
         g = self.f["frames"]
         k = int(g["time"].shape[0])
         label = np.full(len(self.atom_ids), -1, np.int32)
@@ -241,7 +239,7 @@ class TrajectoryWriter:
             self._breaks_seen = broken
         self.f.attrs["n_frames"] = k + 1
         self.f.flush()
-        self.write_s += _time.perf_counter() - t0
+        self.write_s += time.perf_counter() - t0
 
     def close(self, complete: bool = False) -> None:
         """Close the file; ``complete``: the run ended (sets the ``complete`` attribute)."""
