@@ -17,7 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .errors import ExportError, require
-from .files import DEFAULT_NAMES, check_free, destination, discard, publish, temporary
+from .files import check_free, destination, discard, publish, temporary
 from .source import Trajectory, open_trajectory, parse_frames
 
 __all__ = ["export", "export_usd", "export_vtk", "export_xyz", "ExportError", "FORMATS", "open_trajectory",
