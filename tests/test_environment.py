@@ -300,6 +300,9 @@ def test_serial_fused_and_single_launches_give_the_same_bits_through_device_rebu
         b = random_contact_scene(3, "grid")
         sims.append(b.finalize(dt=1e-4, precision="f64", check_stability=False, substeps=substeps,
                                execution=execution))
+    # and the O(N^2) scan, which needs no lists at all
+    sims.append(random_contact_scene(3, "brute").finalize(dt=1e-4, precision="f64", check_stability=False,
+                                                           substeps=9, execution="serial"))
     skin = sims[0].builder.collisions.skin
     v = sims[0].velocities()
     # half a skin in about 5 steps: several rebuilds inside every launch of 9 or more steps
@@ -313,13 +316,31 @@ def test_serial_fused_and_single_launches_give_the_same_bits_through_device_rebu
         for s in sims[1:]:
             assert np.array_equal(ref.positions(), s.positions())
             assert np.array_equal(ref.previous_positions(), s.previous_positions())
-    assert [s.execution["mode"] for s in sims] == ["serial", "parallel", "parallel"]
+    assert [s.execution["mode"] for s in sims] == ["serial", "parallel", "parallel", "serial"]
     # one launch per step() call (no host round trip for the grid check), plus one more after
     # each grid growth (a cell overflow stops the launch before any force uses the lists)
     assert ref.solver.launches["serial"] == 6 + ref.stats()["grid_growths"]
     # more rebuilds than launches: lists were rebuilt between two steps of one launch
     assert ref.stats()["grid_rebuilds"] > ref.solver.launches["serial"]
-    rebuilds = [s.stats()["grid_rebuilds"] for s in sims]
+    rebuilds = [s.stats()["grid_rebuilds"] for s in sims[:3]]
     assert rebuilds == [rebuilds[0]] * 3  # the same exact criterion, whatever the launches
     for s in sims:
         s.close()
+
+
+def test_a_blow_up_stops_every_execution_after_the_same_step():
+    """Serial launches break out of their step loop at a blow-up; parallel launches must skip
+    the steps after it too, so the step count and the state reported agree."""
+    ends = []
+    for execution, substeps in (("serial", 9), ("parallel", 9), ("parallel", 1)):
+        b = tc.SceneBuilder(gravity=(0, 0, 0))
+        a = b.add_mass((0, 0, 0), mass=0.001)
+        c = b.add_mass((0.1, 0, 0), mass=0.001)
+        b.add_link(a, c, tc.ViscoElastic(stiffness=1e9), rest_length=0.05)  # far over the bound
+        sim = b.finalize(dt=1e-3, check_stability=False, substeps=substeps, execution=execution)
+        with pytest.raises(tc.SimulationBlowUp, match="at step 1 "):
+            sim.step(100)
+        ends.append((sim.steps, sim.positions()))
+        sim.close()
+    assert [e[0] for e in ends] == [2, 2, 2]
+    assert all(np.array_equal(e[1], ends[0][1], equal_nan=True) for e in ends)

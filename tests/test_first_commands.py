@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
+# scene configs (a sweep definition has base + vary instead of a scene)
+CONFIGS = [p for p in sorted((ROOT / "configs").glob("*.yaml")) if "vary:" not in p.read_text()]
 SHIPPED = ["column_breaks_in_three", "column_resists", "column_shatters", "wall_hexa", "wall_lego"]
 
 
@@ -36,8 +37,8 @@ def imported(stderr: str) -> set:
     return {ln.rsplit("|", 1)[-1].strip() for ln in stderr.splitlines() if ln.startswith("import time:")}
 
 
-def test_shipped_configs_are_the_five():
-    assert [c.stem for c in CONFIGS] == SHIPPED
+def test_the_paper_scenes_are_among_the_shipped_configs():
+    assert set(SHIPPED) <= {c.stem for c in CONFIGS}
 
 
 def test_atoms_json_is_the_whole_stdout_and_taichi_is_not_imported():
@@ -50,7 +51,8 @@ def test_atoms_json_is_the_whole_stdout_and_taichi_is_not_imported():
     assert not any(m == "taichi" or m.startswith("taichi.") for m in mods)
 
 
-@pytest.mark.parametrize("args", [["--help"], ["--version"], ["atoms"]], ids=lambda a: " ".join(a))
+@pytest.mark.parametrize("args", [["--help"], ["--version"], ["atoms"], ["validate", "configs/wall_hexa.yaml"]],
+                         ids=lambda a: " ".join(a))
 def test_commands_that_do_not_simulate_do_not_import_taichi(args):
     rc, out, err = tcement(*args, importtime=True)
     assert rc == 0, err
