@@ -217,6 +217,20 @@ class SceneBuilder:
                              velocities=vel)
         return int(self.atom_ids()[ids[0]])
 
+    def add_mesh(self, mesh, atom, position=(0, 0, 0), rotation=None, scale=1.0, fill="solid", thickness=None,
+                 density=None, fixed=False) -> np.ndarray:
+        """Fill a closed triangle mesh (a file path: OBJ, STL, PLY, glTF/GLB; or a trimesh.Trimesh)
+        with copies of ``atom`` on its own stacking lattice, then rotate it (3x3 matrix or rotation
+        vector, rad) about the mesh's origin and move it by ``position`` (m). ``scale``: mesh units
+        to m (a factor or 3). ``fill``: "solid" (cell centre inside the mesh) or "shell" (inside and
+        within ``thickness`` m of the surface). ``density`` kg/m^3 sets the masses from each atom's
+        cell volume (None: the atom's own masses). ``fixed``: hold every mass. Returns the new atom
+        ids (int64 array), to cement like any others. See :mod:`tcement.mesh`."""
+        from .mesh import add_mesh
+
+        return add_mesh(self, mesh, atom, position=position, rotation=rotation, scale=scale, fill=fill,
+                        thickness=thickness, density=density, fixed=fixed)
+
     def atom_masses(self, atom_id: int) -> np.ndarray:
         """Mass indices of one atom."""
         return np.nonzero(self.atom_ids() == int(atom_id))[0]
