@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["MeshError", "TILING_ATOMS", "lattice_pitch", "load_mesh", "shape", "vase", "sphere", "box",
-           "voxelize", "Voxels", "add_mesh", "MAX_LATTICE_CELLS", "SHAPES"]
+           "voxelize", "Voxels", "add_mesh", "place", "MAX_LATTICE_CELLS", "SHAPES"]
 
 #: Atoms a mesh can be filled with (they tile space on a box lattice).
 TILING_ATOMS = ("cube", "parallelepiped", "lego", "lath")
@@ -50,7 +50,12 @@ MESH_SUFFIXES = (".obj", ".stl", ".ply", ".gltf", ".glb", ".off")
 
 
 class MeshError(ValueError):
-    """A mesh that cannot be filled with atoms; ``str(err)`` is one line."""
+    """A mesh that cannot be filled with atoms; ``str(err)`` is one line. ``field`` names the
+    argument to change (file, fill, thickness, scale, atom, shape, density)."""
+
+    def __init__(self, message: str, field: str | None = None):
+        super().__init__(message)
+        self.field = field
 
 
 # --------------------------------------------------------------------------- lattice
@@ -61,7 +66,7 @@ def lattice_pitch(atom) -> np.ndarray:
 
     if atom.name not in TILING_ATOMS:
         raise MeshError(f"atom {atom.name!r} does not tile space on a box lattice; a mesh can be filled with "
-                        + ", ".join(TILING_ATOMS))
+                        + ", ".join(TILING_ATOMS), field="atom")
     ext = atom.positions.max(axis=0) - atom.positions.min(axis=0)
     pitch = ext + atom.mesh
     pitch[2] = float(stacking.stack_offset(atom)[2])
@@ -90,26 +95,26 @@ def load_mesh(mesh):
         p = Path(mesh)
         where = str(p)
         if not p.exists():
-            raise MeshError(f"{p}: no such mesh file")
+            raise MeshError(f"{p}: no such mesh file", field="file")
         if not p.is_file():
-            raise MeshError(f"{p}: not a file")
+            raise MeshError(f"{p}: not a file", field="file")
         if p.suffix.lower() not in MESH_SUFFIXES:
             raise MeshError(f"{p}: unknown mesh file type {p.suffix!r}; readable: "
-                            + ", ".join(s[1:].upper() for s in MESH_SUFFIXES))
+                            + ", ".join(s[1:].upper() for s in MESH_SUFFIXES), field="file")
         try:
             m = trimesh.load(str(p), force="mesh")
         except Exception as e:  # trimesh raises many kinds of errors on bad files
             msg = " ".join(str(e).split()) or type(e).__name__
-            raise MeshError(f"{p}: cannot read the mesh ({msg[:200]})") from None
+            raise MeshError(f"{p}: cannot read the mesh ({msg[:200]})", field="file") from None
         if not isinstance(m, trimesh.Trimesh):
-            raise MeshError(f"{p}: holds no triangle mesh")
+            raise MeshError(f"{p}: holds no triangle mesh", field="file")
     else:
         raise MeshError(f"mesh must be a file path or a trimesh.Trimesh, got {type(mesh).__name__}")
     if len(m.faces) == 0:
-        raise MeshError(f"{where}: has no triangles")
+        raise MeshError(f"{where}: has no triangles", field="file")
     v = np.asarray(m.vertices, dtype=np.float64)
     if not np.all(np.isfinite(v)):
-        raise MeshError(f"{where}: has non-finite vertex coordinates")
+        raise MeshError(f"{where}: has non-finite vertex coordinates", field="file")
     return m
 
 
@@ -161,7 +166,7 @@ SHAPES = {"vase": vase, "sphere": sphere, "box": box}
 def shape(name: str, **params):
     """The shape ``name`` (vase, sphere, box) made with ``params``."""
     if name not in SHAPES:
-        raise MeshError(f"unknown shape {name!r}; shapes: {', '.join(SHAPES)}")
+        raise MeshError(f"unknown shape {name!r}; shapes: {', '.join(SHAPES)}", field="shape")
     return SHAPES[name](**params)
 
 
@@ -289,34 +294,35 @@ def _scale3(scale) -> np.ndarray:
     if s.shape == (1,):
         s = np.repeat(s, 3)
     if s.shape != (3,) or not np.all(np.isfinite(s)) or np.any(s <= 0):
-        raise MeshError(f"scale must be a number > 0 or 3 of them, got {scale!r}")
+        raise MeshError(f"scale must be a number > 0 or 3 of them, got {scale!r}", field="scale")
     return s
 
 
-def voxelize(mesh, atom, scale=1.0, fill: str = "solid", thickness: float | None = None) -> Voxels:
+def voxelize(mesh, atom, scale=1.0, fill: str = "solid", thickness: float | None = None,
+             label: str | None = None) -> Voxels:
     """The lattice cells of ``atom`` (see :func:`lattice_pitch`) that fill ``mesh`` scaled by
     ``scale`` (a factor or x, y, z factors; mesh units to m). ``fill``: "solid" (cell centre
     inside) or "shell" (inside and within ``thickness`` m of the surface; for a mesh that is not
     watertight, within ``thickness / 2`` of it on either side). MeshError for what cannot be
-    filled (the message says why and what to change)."""
+    filled (the message says why and what to change; ``label`` names the mesh in it)."""
     m = load_mesh(mesh)
-    where = "the mesh" if not isinstance(mesh, (str, Path)) else str(mesh)
+    where = label or ("the mesh" if not isinstance(mesh, (str, Path)) else str(mesh))
     if fill not in ("solid", "shell"):
-        raise MeshError(f"fill must be 'solid' or 'shell', got {fill!r}")
+        raise MeshError(f"fill must be 'solid' or 'shell', got {fill!r}", field="fill")
     if fill == "shell":
         if thickness is None or isinstance(thickness, bool):
-            raise MeshError("fill 'shell' needs a thickness (m)")
+            raise MeshError("fill 'shell' needs a thickness (m)", field="thickness")
         thickness = float(thickness)
         if not (math.isfinite(thickness) and thickness > 0):
-            raise MeshError(f"thickness must be > 0 m, got {thickness!r}")
+            raise MeshError(f"thickness must be > 0 m, got {thickness!r}", field="thickness")
     elif thickness is not None:
-        raise MeshError("thickness is for fill 'shell' only")
+        raise MeshError("thickness is for fill 'shell' only", field="thickness")
     s = _scale3(scale)
     pitch = lattice_pitch(atom)
     watertight = bool(m.is_watertight)
     if fill == "solid" and not watertight:
         raise MeshError(f"{where} is not watertight (it has holes or open edges), so it has no inside to fill "
-                        "solid; use fill 'shell' with a thickness (a wall around its surface)")
+                        "solid; use fill 'shell' with a thickness (a wall around its surface)", field="fill")
     verts = np.asarray(m.vertices, dtype=np.float64) * s
     faces = np.asarray(m.faces, dtype=np.int64)
     lo, hi = verts.min(axis=0), verts.max(axis=0)
@@ -328,7 +334,7 @@ def voxelize(mesh, atom, scale=1.0, fill: str = "solid", thickness: float | None
     if total > MAX_LATTICE_CELLS:
         raise MeshError(f"{where}: its bounding box ({', '.join(f'{e:.4g}' for e in ext)} m) holds {total} lattice "
                         f"cells of {atom.name} atoms (pitch {', '.join(f'{p:.4g}' for p in pitch)} m), more than "
-                        f"{MAX_LATTICE_CELLS}; use a smaller scale or a larger atom mesh")
+                        f"{MAX_LATTICE_CELLS}; use a smaller scale or a larger atom mesh", field="scale")
     centre = 0.5 * (lo + hi)
     axes = [centre[d] + (np.arange(n[d]) - 0.5 * (n[d] - 1)) * pitch[d] for d in range(3)]
     if watertight:
@@ -359,30 +365,48 @@ def voxelize(mesh, atom, scale=1.0, fill: str = "solid", thickness: float | None
                         f"{', '.join(f'{p:.4g}' for p in pitch)} m) has its centre "
                         + ("inside it" if fill == "solid" else "in its shell")
                         + f" (its size is {', '.join(f'{e:.4g}' for e in ext)} m); use a larger scale"
-                        + (" or thickness" if fill == "shell" else "") + " or a smaller atom mesh")
+                        + (" or thickness" if fill == "shell" else "") + " or a smaller atom mesh", field="scale")
     return Voxels(centres, idx.astype(np.int64), pitch, watertight)
 
 
 # --------------------------------------------------------------------------- placing
 def add_mesh(builder, mesh, atom, position=(0.0, 0.0, 0.0), rotation=None, scale=1.0, fill="solid",
              thickness=None, density=None, fixed=False) -> np.ndarray:
-    """Fill ``mesh`` with copies of ``atom`` (see :func:`voxelize`) and place them in ``builder``:
-    rotated with the mesh by ``rotation`` (3x3 matrix or rotation vector, rad) about the mesh's
-    origin, then moved by ``position`` (m). ``density`` (kg/m^3): each atom weighs density x its
-    cell volume (its masses keep their proportions); None keeps the atom's masses. ``fixed``:
-    every mass held fixed. Returns the new atom ids (int64 array, lattice order)."""
+    """Fill ``mesh`` with copies of ``atom`` (see :func:`voxelize`) and place them in ``builder``
+    (see :func:`place`). Returns the new atom ids (int64 array, lattice order)."""
+    density = _density(density)
+    vox = voxelize(mesh, atom, scale=scale, fill=fill, thickness=thickness)
+    return place(builder, vox, atom, position=position, rotation=rotation, density=density, fixed=fixed)
+
+
+def _density(density):
+    if density is None:
+        return None
+    if isinstance(density, bool):
+        raise MeshError(f"density must be a number > 0 kg/m^3, got {density!r}", field="density")
+    try:
+        d = float(density)
+    except (TypeError, ValueError):
+        raise MeshError(f"density must be a number > 0 kg/m^3, got {density!r}", field="density") from None
+    if not (math.isfinite(d) and d > 0):
+        raise MeshError(f"density must be > 0 kg/m^3, got {density!r}", field="density")
+    return d
+
+
+def place(builder, vox: Voxels, atom, position=(0.0, 0.0, 0.0), rotation=None, density=None,
+          fixed=False) -> np.ndarray:
+    """Put one copy of ``atom`` (upright in the mesh frame) at every cell of ``vox``, rotate the
+    whole by ``rotation`` (3x3 matrix or rotation vector, rad) about the mesh's origin and move it
+    by ``position`` (m). ``density`` (kg/m^3): each atom weighs density x its cell volume (its
+    masses keep their proportions); None keeps the atom's masses. ``fixed``: every mass held
+    fixed. The same masses and links as ``builder.add_atom`` once per cell, added in bulk.
+    Returns the new atom ids (int64 array)."""
     from . import links as L
     from .builder import as_vec3, rotation_matrix
 
     R = rotation_matrix(rotation)
     pos = as_vec3(position, "position", "m")
-    if density is not None:
-        if isinstance(density, bool):
-            raise MeshError(f"density must be a number > 0 kg/m^3, got {density!r}")
-        density = float(density)
-        if not (math.isfinite(density) and density > 0):
-            raise MeshError(f"density must be > 0 kg/m^3, got {density!r}")
-    vox = voxelize(mesh, atom, scale=scale, fill=fill, thickness=thickness)
+    density = _density(density)
     n_at, n_m = vox.count, atom.n_masses
     local = atom.positions - _atom_centre(atom)  # (m, 3) about the cell centre
     body = (vox.centres[:, None, :] + local[None, :, :]).reshape(-1, 3)

@@ -16,9 +16,11 @@ Generators (metres, the atoms' local frames of :mod:`tcement.atoms`):
   1 for hex_autopiled: a running bond). Every mass of the wall is then a site of one
   hcp lattice, so no two masses are closer than one mesh length.
 * piles: atoms dropped at random (``simulation.seed``) over a square.
+* meshes: a triangle mesh (a file, relative to the config file, or a shape made by code) filled
+  with atoms on the atom's stacking lattice (:mod:`tcement.mesh`); group ``mesh<k>``.
 
 Every atom gets named groups (``column0``, ``column0.atom3``, ``column0.top``, ``wall0.row0``,
-``block2``, ``pile0``, ``ceiling``, ``all``) used by cement regions and foundations.
+``block2``, ``pile0``, ``mesh0``, ``ceiling``, ``all``) used by cement regions and foundations.
 """
 
 from __future__ import annotations
@@ -113,7 +115,7 @@ def hex_wall_offsets(atom, per_row: int, rows: int, shift: int | None = None) ->
 def default_contact_radius(cfg) -> float:
     """Half the smallest atom mesh of the scene (m)."""
     meshes = [s.atom.mesh for s in (list(cfg.scene.blocks) + list(cfg.scene.columns) + list(cfg.scene.walls)
-                                    + list(cfg.scene.piles))]
+                                    + list(cfg.scene.piles) + list(cfg.scene.meshes))]
     return 0.5 * min(meshes)
 
 
@@ -237,6 +239,11 @@ def populate(cfg):
             centre = atom.positions.mean(axis=0)
             pos = np.array([c[0] + xy[0], c[1] + xy[1], c[2] + i * (s.spacing + h)]) - R @ centre
             _add(b, info, atom, pos, rotation=R, groups=[f"pile{k}", f"pile{k}.atom{i}"], key=f"scene.piles[{k}]")
+    # ---------------------------------------------------------------- meshes
+    for k, s in enumerate(cfg.scene.meshes):
+        atom = _make(cfg, s, f"scene.meshes[{k}]")
+        meshes.append(atom.mesh)
+        _add_mesh(cfg, b, info, s, atom, k)
     info.mesh = min(meshes)
     _check_coincident(cfg, b, info)
 
@@ -286,6 +293,56 @@ def populate(cfg):
         info.bob_release = b.positions()[bob].copy()
         info.bob_radius = p.bob_radius if p.bob_radius is not None else r
     return b, info
+
+
+def mesh_source(cfg, spec):
+    """The mesh file path of a ``scene.meshes`` item (relative paths are taken from the config
+    file's folder; the working directory for a config made in code) or the shape made by code."""
+    from pathlib import Path
+
+    from . import mesh as M
+
+    if spec.file is not None:
+        p = Path(spec.file).expanduser()
+        src = getattr(cfg, "_source", None)
+        if not p.is_absolute() and src and not str(src).startswith("<"):
+            p = Path(src).resolve().parent / p
+        return p
+    params = spec.shape.model_dump()
+    return M.shape(params.pop("type"), **params)
+
+
+def _add_mesh(cfg, b, info, spec, atom, k):
+    """Voxelize and place ``scene.meshes[k]``; MeshError and the scene caps as ConfigErrors."""
+    from . import mesh as M
+    from .config import MAX_ATOMS, MAX_MASSES
+
+    key = f"scene.meshes[{k}]"
+    label = f"mesh file {spec.file}" if spec.file is not None else f"shape {spec.shape.type}"
+    try:
+        src = mesh_source(cfg, spec)
+        if spec.file is not None:
+            label = f"mesh file {src}"
+        vox = M.voxelize(src, atom, scale=spec.scale, fill=spec.fill, thickness=spec.thickness, label=label)
+    except M.MeshError as e:
+        field = e.field or ("file" if spec.file is not None else "shape")
+        raise config_error(cfg, f"{key}.{field}", str(e)) from None
+    n_atoms = len(np.unique(b.atom_ids())) + vox.count
+    n_masses = b.mass_count + vox.count * atom.n_masses
+    if vox.count > MAX_ATOMS or n_atoms > MAX_ATOMS or n_masses > MAX_MASSES:
+        what = (f"{n_masses} masses, more than the {MAX_MASSES}" if n_masses > MAX_MASSES
+                else f"{n_atoms} atoms, more than the {MAX_ATOMS}")
+        raise config_error(cfg, key, f"{label} fills {vox.count} {atom.name} atoms of {atom.n_masses} masses: "
+                                     f"the scene would have {what} a scene may have; use a smaller scale or a "
+                                     "larger atom mesh")
+    aids = M.place(b, vox, atom, position=spec.position, rotation=_rotvec_matrix(spec.rotation),
+                   density=spec.density, fixed=spec.fixed)
+    for aid in aids.tolist():
+        for g in ("all", f"mesh{k}"):
+            info.groups.setdefault(g, []).append(aid)
+        info.atom_keys[aid] = key
+        info.atom_kinds[aid] = atom
+    return aids
 
 
 def _anchor_masses(cfg, info, aid, anchor):

@@ -39,13 +39,13 @@ from .guards import (MAX_CONFIG_BYTES, _MAX_DEPTH, _MAX_NODES, _check_nesting, _
 from .schema import (ATOM_TYPES, MAX_ATOMS, MAX_COORDINATE, MAX_FRAMES, MAX_HELIX_MASSES,  # noqa: F401
                      MAX_MASSES, MAX_STEPS, MAX_SUBSTEPS, _CATALOG_MASSES, AtomSpec, BlockSpec, Bool, CameraSpec,
                      CementLaw, CementOverride, CementSpec, CollisionSpec, ColumnSpec, Config, EnvironmentSpec,
-                     FoundationSpec, FrictionSpec, GroundSpec, Int, Num, OutputSpec, PendulumSpec, PileSpec, Pos3,
+                     FoundationSpec, FrictionSpec, GroundSpec, Int, MeshSpec, Num, OutputSpec, PendulumSpec, PileSpec, Pos3,
                      RegionSpec, SceneSpec, SimulationSpec, Vec3, WallSpec, _boolean, _bounded3, _f, _integer,
                      _number, _Spec, atom_mass_count, check_limits, run_length)
 
 __all__ = ["Config", "ConfigError", "load_config", "parse_config", "apply_overrides", "parse_override",
            "dump_config", "AtomSpec", "CementSpec", "RegionSpec", "ColumnSpec", "WallSpec", "PileSpec",
-           "BlockSpec", "SceneSpec", "EnvironmentSpec", "SimulationSpec", "OutputSpec", "key_lines",
+           "BlockSpec", "MeshSpec", "SceneSpec", "EnvironmentSpec", "SimulationSpec", "OutputSpec", "key_lines",
            "MAX_CONFIG_BYTES", "MAX_MASSES", "MAX_ATOMS", "MAX_FRAMES", "MAX_STEPS", "MAX_SUBSTEPS", "MAX_HELIX_MASSES",
            "MAX_COORDINATE"]
 

@@ -7,12 +7,14 @@ import math
 import re
 from typing import Annotated, Literal, Optional, Union
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, field_validator,
+                      model_validator)
 
 from .errors import _short, config_error
 
 __all__ = ["Config", "AtomSpec", "CementSpec", "RegionSpec", "ColumnSpec", "WallSpec", "PileSpec",
-           "BlockSpec", "SceneSpec", "EnvironmentSpec", "SimulationSpec", "OutputSpec",
+           "BlockSpec", "MeshSpec", "VaseShape", "SphereShape", "BoxShape", "MESH_ATOM_TYPES", "SceneSpec",
+           "EnvironmentSpec", "SimulationSpec", "OutputSpec",
            "MAX_MASSES", "MAX_ATOMS", "MAX_FRAMES", "MAX_STEPS", "MAX_SUBSTEPS", "MAX_HELIX_MASSES",
            "MAX_COORDINATE", "check_limits", "run_length"]
 
@@ -152,16 +154,105 @@ class PileSpec(_Spec):
     spacing: Num = _f(0.05, "vertical distance between successive drops, m", gt=0, le=1e3)
 
 
+# the atoms a mesh can be filled with (tcement.mesh.TILING_ATOMS; repeated here so that the schema
+# does not import trimesh)
+MESH_ATOM_TYPES = ("cube", "parallelepiped", "lego", "lath")
+_Len = Annotated[float, BeforeValidator(_number), Field(gt=0, le=100.0)]
+
+
+def _shape_name(v):
+    return {"type": v} if isinstance(v, str) else v
+
+
+class VaseShape(_Spec):
+    """An open vase: a surface of revolution about z from its foot (z = 0) to its lip (tcement.mesh.vase)."""
+
+    type: Literal["vase"] = _f("vase", "the shape")
+    height: _Len = _f(0.22, "height from the foot to the lip, m")
+    radius: _Len = _f(0.08, "radius of the belly (at 0.4 height), m")
+    foot_radius: _Len = _f(0.05, "radius of the flat foot, m")
+    neck_radius: _Len = _f(0.04, "radius of the neck (at 0.8 height), m")
+    lip_radius: _Len = _f(0.055, "radius of the lip, m")
+    sections: Int = _f(48, "facets around the axis", ge=8, le=1024)
+
+
+class SphereShape(_Spec):
+    """A closed icosphere centred on the origin (tcement.mesh.sphere)."""
+
+    type: Literal["sphere"] = _f("sphere", "the shape")
+    radius: _Len = _f(0.05, "radius, m")
+    subdivisions: Int = _f(3, "icosphere subdivisions (20 x 4^n facets)", ge=0, le=6)
+
+
+class BoxShape(_Spec):
+    """A closed box centred on the origin (tcement.mesh.box)."""
+
+    type: Literal["box"] = _f("box", "the shape")
+    extents: tuple[_Len, _Len, _Len] = _f((0.1, 0.1, 0.1), "sides along x, y, z, m")
+
+
+def _shape_tag(v):
+    t = v.get("type") if isinstance(v, dict) else getattr(v, "type", None)
+    return f"{t}-shape" if t in ("vase", "sphere", "box") else None
+
+
+# tags with a '-' keep the shape's name out of error key paths (scene.meshes[0].shape.height)
+ShapeSpec = Annotated[Union[Annotated[VaseShape, Tag("vase-shape")], Annotated[SphereShape, Tag("sphere-shape")],
+                            Annotated[BoxShape, Tag("box-shape")]],
+                      Discriminator(_shape_tag, custom_error_type="shape_type",
+                                    custom_error_message="type must be vase, sphere or box"),
+                      BeforeValidator(_shape_name)]
+_Scale = Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e4)]
+
+
+class MeshSpec(_Spec):
+    """A triangle mesh filled with atoms on the atom's stacking lattice (tcement.mesh)."""
+
+    file: Optional[str] = _f(None, "mesh file (OBJ, STL, PLY, glTF/GLB, OFF), relative to the config file")
+    shape: Optional[ShapeSpec] = _f(None, "a shape made by code instead of a file: vase, sphere or box, "
+                                          "with its parameters ({type: vase, height: 0.2, ...})")
+    scale: Union[_Scale, tuple[_Scale, _Scale, _Scale]] = _f(1.0, "mesh units to m: one factor or x, y, z factors")
+    position: Pos3 = _f((0.0, 0.0, 0.0), "where the mesh's origin goes, m (each within +-1e4)")
+    rotation: Pos3 = _f((0.0, 0.0, 0.0), "rotation vector (axis * angle) about the mesh's origin, degrees")
+    atom: AtomSpec = _f(AtomSpec(type="cube"), "the atom the mesh is filled with (cube, parallelepiped, lego "
+                                               "or lath: they tile space)")
+    fill: Literal["solid", "shell"] = _f("solid", "solid: every cell whose centre is inside; shell: inside and "
+                                                  "within thickness of the surface")
+    thickness: Optional[_Len] = _f(None, "shell thickness, m (fill: shell only)")
+    density: Optional[Num] = _f(None, "kg/m^3: each atom weighs density x its lattice cell volume (default: "
+                                      "the atom's own mass)", gt=0, le=1e6)
+    fixed: Bool = _f(False, "true: every mass held fixed (a support)")
+
+    @field_validator("atom")
+    @classmethod
+    def _tiles(cls, v):
+        if v.type not in MESH_ATOM_TYPES:
+            raise ValueError(f"atom type {v.type!r} does not tile space on a box lattice; a mesh is filled with "
+                             + ", ".join(MESH_ATOM_TYPES))
+        return v
+
+    @model_validator(mode="after")
+    def _source_and_fill(self):
+        if (self.file is None) == (self.shape is None):
+            raise ValueError("give exactly one of file (a mesh file) or shape (vase, sphere, box)")
+        if self.fill == "shell" and self.thickness is None:
+            raise ValueError("fill: shell needs a thickness (m)")
+        if self.fill == "solid" and self.thickness is not None:
+            raise ValueError("thickness is for fill: shell only")
+        return self
+
+
 class SceneSpec(_Spec):
     blocks: list[BlockSpec] = _f([], "atoms placed one by one")
     columns: list[ColumnSpec] = _f([], "columns of nested atoms")
     walls: list[WallSpec] = _f([], "walls of atoms")
     piles: list[PileSpec] = _f([], "random piles of atoms")
+    meshes: list[MeshSpec] = _f([], "triangle meshes (files or shapes made by code) filled with atoms")
 
     @model_validator(mode="after")
     def _not_empty(self):
-        if not (self.blocks or self.columns or self.walls or self.piles):
-            raise ValueError("the scene is empty: give at least one of blocks, columns, walls, piles")
+        if not (self.blocks or self.columns or self.walls or self.piles or self.meshes):
+            raise ValueError("the scene is empty: give at least one of blocks, columns, walls, piles, meshes")
         return self
 
 

@@ -1,0 +1,39 @@
+# A vase made by code, dropped from 0.5 m onto the ground: it shatters.
+#
+# The vase is a surface of revolution of a smooth outline (tcement.mesh.vase: foot, belly, neck,
+# lip; open at the mouth), filled as a shell 4.4 cm thick, i.e. a wall about two atoms thick, of
+# 264 cube atoms (8 masses each, 2.5 cm lattice pitch) weighing 2000 kg/m^3 (fired clay). Its
+# foot starts 0.5 m above the ground; it lands at about 0.31 s at 3.1 m/s. The cement is ductile
+# (cohesion up to 30 % stretch) and weak (peak 3 N a link): the shock of the landing tears the
+# wall apart, the belly splits along its height and the pieces scatter on the ground.
+#
+# Measured (tests/test_mesh.py, at dt = 1e-4 s and 5e-5 s): one piece until it lands, more than
+# 5 fragments 0.13 s after (34 at 0.4 s and 42 at the end, at dt = 1e-4 s).
+description: "open vase of 264 cube atoms (a shell), dropped from 0.5 m onto the ground: it shatters"
+scene:
+  meshes:
+    - shape: {type: vase, height: 0.2, radius: 0.075, foot_radius: 0.045, neck_radius: 0.035, lip_radius: 0.05}
+      fill: shell
+      thickness: 0.044         # m: about two atoms across the wall
+      density: 2000            # kg/m^3: every atom weighs 2000 x (2.5 cm)^3 = 31 g
+      position: [0.0, 0.0, 0.5]
+      atom: {type: cube, mesh: 0.0125, stiffness: 5000, damping: 0.5, prestress: 0.01}
+cement:
+  stiffness: 12000          # N/m
+  damping: 0.2              # N*s/m
+  peak_ratio: 1.02          # peak cohesion 1.2e4 * 0.02 * 1.25 cm = 3 N per link
+  break_ratio: 1.30
+  free_ratio: 1.35
+environment:
+  ground: {stiffness: 20000, damping: 2.0}
+  friction: {static: 0.6, kinetic: 0.5}
+  collisions: {stiffness: 5000, damping: 0.2}
+simulation:
+  dt: 1.0e-4
+  duration: 1.0
+  substeps: 9
+output:
+  fps: 25
+  resolution: [960, 540]
+  camera: {position: [0.8, -1.0, 0.45], lookat: [0.0, 0.0, 0.3], fov: 40}
+  style: lines
