@@ -1,4 +1,5 @@
-# A vase made by code, dropped from 0.5 m onto the ground: it shatters.
+# Reproduces a fall that breaks an object made from a mesh: a vase made by code, dropped from
+# 0.5 m onto the ground, shatters.
 #
 # The vase is a surface of revolution of a smooth outline (tcement.mesh.vase: foot, belly, neck,
 # lip; open at the mouth), filled as a shell 4.4 cm thick, i.e. a wall about two atoms thick, of

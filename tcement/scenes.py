@@ -312,6 +312,36 @@ def mesh_source(cfg, spec):
     return M.shape(params.pop("type"), **params)
 
 
+_VOXELS: dict = {}
+
+
+def _voxels(src, spec, atom, label):
+    """tcement.mesh.voxelize, remembered for the last few meshes (a scene is populated twice: for
+    the stability bound and for the run). A file is known by its path, size and mtime."""
+    from pathlib import Path
+
+    from . import mesh as M
+
+    if isinstance(src, Path):
+        try:
+            st = src.stat()
+            what = (str(src.resolve()), st.st_size, st.st_mtime_ns)
+        except OSError:
+            what = None
+    else:
+        what = spec.shape.model_dump_json()
+    key = None if what is None else (what, spec.atom.model_dump_json(), repr(spec.scale), spec.fill,
+                                     spec.thickness, label)
+    if key is not None and key in _VOXELS:
+        return _VOXELS[key]
+    vox = M.voxelize(src, atom, scale=spec.scale, fill=spec.fill, thickness=spec.thickness, label=label)
+    if key is not None:
+        if len(_VOXELS) >= 8:
+            _VOXELS.pop(next(iter(_VOXELS)))
+        _VOXELS[key] = vox
+    return vox
+
+
 def _add_mesh(cfg, b, info, spec, atom, k):
     """Voxelize and place ``scene.meshes[k]``; MeshError and the scene caps as ConfigErrors."""
     from . import mesh as M
@@ -323,7 +353,7 @@ def _add_mesh(cfg, b, info, spec, atom, k):
         src = mesh_source(cfg, spec)
         if spec.file is not None:
             label = f"mesh file {src}"
-        vox = M.voxelize(src, atom, scale=spec.scale, fill=spec.fill, thickness=spec.thickness, label=label)
+        vox = _voxels(src, spec, atom, label)
     except M.MeshError as e:
         field = e.field or ("file" if spec.file is not None else "shape")
         raise config_error(cfg, f"{key}.{field}", str(e)) from None

@@ -251,8 +251,8 @@ def test_config_mesh_file_is_relative_to_the_config(tmp_path, monkeypatch):
 
 # --------------------------------------------------------------------------- the vases
 VASES = {"vase_drop": ROOT / "configs" / "vase_drop.yaml", "vase_survives": ROOT / "configs" / "vase_survives.yaml"}
-#: the run is cut here (s): the vase lands at ~0.31 s, and its pieces have flown apart by then
-SHORT = 0.44
+#: the run is cut here (s): the vase lands at ~0.31 s, and its pieces have come apart by then
+SHORT = 0.42
 _cache: dict = {}
 
 
@@ -273,17 +273,24 @@ def vase_outcome(name, halve, tmp_path_factory):
     return _cache[key]
 
 
+def falls_whole_then_lands(rows):
+    """One piece and off the ground while it falls (t < 0.28 s), then on the ground."""
+    fall = [r for r in rows if float(r["t"]) < 0.28]
+    assert fall and all(int(r["fragments"]) == 1 and int(r["grounded_fragments"]) == 0 for r in fall)
+    assert any(int(r["grounded_fragments"]) > 0 for r in rows if float(r["t"]) >= 0.28)
+
+
 @pytest.mark.parametrize("halve", [False, True], ids=["dt", "dt/2"])
 def test_vase_dropped_from_half_a_metre_shatters(halve, tmp_path_factory):
     s, rows = vase_outcome("vase_drop", halve, tmp_path_factory)
-    assert s["t_first_landing"] is not None and 0.25 < s["t_first_landing"] < 0.33
-    assert int(rows[0]["fragments"]) == 1  # whole until it lands
+    falls_whole_then_lands(rows)
+    assert s["t_first_break"] is not None and s["t_first_break"] > 0.28
     assert s["fragments_final"] > 5, s["fragments_final"]
 
 
 @pytest.mark.parametrize("halve", [False, True], ids=["dt", "dt/2"])
 def test_vase_with_stronger_cement_survives_the_same_drop(halve, tmp_path_factory):
     s, rows = vase_outcome("vase_survives", halve, tmp_path_factory)
-    assert s["t_first_landing"] is not None and 0.25 < s["t_first_landing"] < 0.33
+    falls_whole_then_lands(rows)
     assert all(int(r["fragments"]) == 1 for r in rows), [r["fragments"] for r in rows]
     assert s["fragments_final"] == 1

@@ -1,0 +1,37 @@
+# Reproduces the same fall survived: the vase of vase_drop.yaml dropped from the same 0.5 m, with
+# a cement 8 times stronger, lands in one piece.
+#
+# Same vase (264 cube atoms, 2000 kg/m^3, a shell 4.4 cm thick), same ground, friction and time
+# step; only the cement's stiffness differs (1e5 N/m instead of 1.2e4: peak cohesion 25 N a link
+# instead of 3 N). The landing at 3.1 m/s at about 0.31 s breaks a few cement links in the
+# foot (17 at dt = 1e-4 s) but no piece comes off: the vase bounces, rocks and stays whole.
+#
+# Measured (tests/test_mesh.py, at dt = 1e-4 s and 5e-5 s): 1 fragment in every frame.
+description: "the vase of vase_drop.yaml with a cement 8 times stronger: it survives the 0.5 m drop in one piece"
+scene:
+  meshes:
+    - shape: {type: vase, height: 0.2, radius: 0.075, foot_radius: 0.045, neck_radius: 0.035, lip_radius: 0.05}
+      fill: shell
+      thickness: 0.044         # m: about two atoms across the wall
+      density: 2000            # kg/m^3: every atom weighs 2000 x (2.5 cm)^3 = 31 g
+      position: [0.0, 0.0, 0.5]
+      atom: {type: cube, mesh: 0.0125, stiffness: 5000, damping: 0.5, prestress: 0.01}
+cement:
+  stiffness: 100000         # N/m (vase_drop: 12000)
+  damping: 0.2              # N*s/m
+  peak_ratio: 1.02          # peak cohesion 1e5 * 0.02 * 1.25 cm = 25 N per link
+  break_ratio: 1.30
+  free_ratio: 1.35
+environment:
+  ground: {stiffness: 20000, damping: 2.0}
+  friction: {static: 0.6, kinetic: 0.5}
+  collisions: {stiffness: 5000, damping: 0.2}
+simulation:
+  dt: 1.0e-4
+  duration: 1.0
+  substeps: 9
+output:
+  fps: 25
+  resolution: [960, 540]
+  camera: {position: [0.8, -1.0, 0.45], lookat: [0.0, 0.0, 0.3], fov: 40}
+  style: lines
