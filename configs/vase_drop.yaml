@@ -4,12 +4,14 @@
 # The vase is a surface of revolution of a smooth outline (tcement.mesh.vase: foot, belly, neck,
 # lip; open at the mouth), filled as a shell 4.4 cm thick, i.e. a wall about two atoms thick, of
 # 264 cube atoms (8 masses each, 2.5 cm lattice pitch) weighing 2000 kg/m^3 (fired clay). Its
-# foot starts 0.5 m above the ground; it lands at about 0.31 s at 3.1 m/s. The cement is ductile
-# (cohesion up to 30 % stretch) and weak (peak 3 N a link): the shock of the landing tears the
-# wall apart, the belly splits along its height and the pieces scatter on the ground.
+# foot starts 0.5 m above the ground; it lands at about 0.31 s at 3.1 m/s. The cement binds
+# facing masses and the diagonals across each joint, so the wall resists shear; it is ductile
+# (cohesion up to 30 % stretch) and weak (peak 1.5 N a link). The landing squashes the belly,
+# the wall tears, pieces fly off and the rest breaks up on the ground.
 #
-# Measured (tests/test_mesh.py, at dt = 1e-4 s and 5e-5 s): one piece until it lands, more than
-# 5 fragments 0.13 s after (34 at 0.4 s and 42 at the end, at dt = 1e-4 s).
+# Measured (tests/test_mesh.py at dt = 1e-4 s and 5e-5 s): one piece until it lands, more than
+# 5 fragments 0.1 s after. At dt = 1e-4 s: 8 fragments at 0.36 s, 11 at 0.40 s, 21 at the end
+# (3011 of 8508 cement links broken).
 description: "open vase of 264 cube atoms (a shell), dropped from 0.5 m onto the ground: it shatters"
 scene:
   meshes:
@@ -20,11 +22,13 @@ scene:
       position: [0.0, 0.0, 0.5]
       atom: {type: cube, mesh: 0.0125, stiffness: 5000, damping: 0.5, prestress: 0.01}
 cement:
-  stiffness: 12000          # N/m
+  stiffness: 6000           # N/m
   damping: 0.2              # N*s/m
-  peak_ratio: 1.02          # peak cohesion 1.2e4 * 0.02 * 1.25 cm = 3 N per link
+  peak_ratio: 1.02          # peak cohesion 6000 * 0.02 * 1.25 cm = 1.5 N per link
   break_ratio: 1.30
   free_ratio: 1.35
+  contact_distance: 0.0181   # m, 1.45 mesh: facing masses and the diagonals across each joint, so that
+                            # a joint resists shear as well as tension
 environment:
   ground: {stiffness: 20000, damping: 2.0}
   friction: {static: 0.6, kinetic: 0.5}
@@ -36,5 +40,5 @@ simulation:
 output:
   fps: 25
   resolution: [960, 540]
-  camera: {position: [0.8, -1.0, 0.45], lookat: [0.0, 0.0, 0.3], fov: 40}
+  camera: {position: [0.6, -0.8, 0.45], lookat: [0.0, 0.0, 0.34], fov: 45}
   style: lines

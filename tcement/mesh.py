@@ -271,6 +271,26 @@ def _near_surface(vertices, faces, xs, ys, zs, reach: float) -> np.ndarray:
     return mark
 
 
+def _surface_samples(vertices, faces, spacing: float, limit: int = 2_000_000) -> np.ndarray:
+    """Points on the triangles, on a barycentric grid at most about ``spacing`` (m) apart along
+    each edge (coarser if that would exceed ``limit`` points), vertices included."""
+    v = np.asarray(vertices, dtype=np.float64)
+    tri = v[np.asarray(faces, dtype=np.int64)]
+    edge = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
+    for _ in range(20):
+        n = np.maximum(1, np.ceil(edge / spacing)).astype(np.int64)
+        if int(((n + 1) * (n + 2) // 2).sum()) <= limit:
+            break
+        spacing *= 2.0
+    out = [v]
+    for k in np.unique(n):
+        t = tri[n == k]
+        i, j = np.array([(i, j) for i in range(k + 1) for j in range(k + 1 - i)], dtype=np.float64).T / k
+        out.append((t[:, None, 0] * (1 - i - j)[None, :, None] + t[:, None, 1] * i[None, :, None]
+                    + t[:, None, 2] * j[None, :, None]).reshape(-1, 3))
+    return np.vstack(out)
+
+
 # --------------------------------------------------------------------------- voxelize
 class Voxels:
     """The result of :func:`voxelize`: ``centres`` (n, 3) m of the filled cells in the scaled mesh
@@ -299,12 +319,13 @@ def _scale3(scale) -> np.ndarray:
 
 
 def voxelize(mesh, atom, scale=1.0, fill: str = "solid", thickness: float | None = None,
-             label: str | None = None) -> Voxels:
+             label: str | None = None, max_atoms: int | None = None) -> Voxels:
     """The lattice cells of ``atom`` (see :func:`lattice_pitch`) that fill ``mesh`` scaled by
     ``scale`` (a factor or x, y, z factors; mesh units to m). ``fill``: "solid" (cell centre
     inside) or "shell" (inside and within ``thickness`` m of the surface; for a mesh that is not
     watertight, within ``thickness / 2`` of it on either side). MeshError for what cannot be
-    filled (the message says why and what to change; ``label`` names the mesh in it)."""
+    filled (the message says why and what to change; ``label`` names the mesh in it), also when
+    it would give more than ``max_atoms`` atoms (refused before the costly distances if it can)."""
     m = load_mesh(mesh)
     where = label or ("the mesh" if not isinstance(mesh, (str, Path)) else str(mesh))
     if fill not in ("solid", "shell"):
@@ -337,27 +358,38 @@ def voxelize(mesh, atom, scale=1.0, fill: str = "solid", thickness: float | None
                         f"{MAX_LATTICE_CELLS}; use a smaller scale or a larger atom mesh", field="scale")
     centre = 0.5 * (lo + hi)
     axes = [centre[d] + (np.arange(n[d]) - 0.5 * (n[d] - 1)) * pitch[d] for d in range(3)]
-    if watertight:
-        keep = inside_lattice(verts, faces, *axes)
-        if fill == "shell":
-            cand = keep & _near_surface(verts, faces, *axes, thickness)
-            idx = np.argwhere(cand)
-            pts = np.column_stack([axes[d][idx[:, d]] for d in range(3)])
-            tm = _trimesh().Trimesh(verts, faces, process=False)
-            near = np.zeros_like(keep)
-            if len(idx):
-                d = surface_distance(tm, pts)
-                near[tuple(idx[d <= thickness].T)] = True
-            keep = near
+    def too_many(count, at_least):
+        if max_atoms is not None and count > max_atoms:
+            raise MeshError(f"{where} fills {'at least ' if at_least else ''}{count} {atom.name} atoms (pitch "
+                            f"{', '.join(f'{p:.4g}' for p in pitch)} m), more than the {max_atoms} allowed here; "
+                            "use a smaller scale or a larger atom mesh", field="atoms")
+
+    inside = inside_lattice(verts, faces, *axes) if watertight else None
+    if fill == "solid":
+        too_many(int(inside.sum()), False)
+        keep = inside
     else:
-        cand = _near_surface(verts, faces, *axes, 0.5 * thickness)
+        reach = thickness if watertight else 0.5 * thickness
+        cand = _near_surface(verts, faces, *axes, reach)
+        if watertight:
+            cand &= inside
         idx = np.argwhere(cand)
         pts = np.column_stack([axes[d][idx[:, d]] for d in range(3)])
-        tm = _trimesh().Trimesh(verts, faces, process=False)
+        if max_atoms is not None and len(idx) > max_atoms:
+            # points on the surface are no nearer than the surface: cells this close to a sample
+            # are surely in the shell, a lower bound found before the exact distances
+            from scipy.spatial import cKDTree
+
+            tree = cKDTree(np.unique(_surface_samples(verts, faces, min(pitch) / 2), axis=0))
+            sure = 0
+            for c in range(0, len(pts), 20000):  # stop as soon as the bound is over
+                sure += int(np.isfinite(tree.query(pts[c:c + 20000], distance_upper_bound=reach)[0]).sum())
+                too_many(sure, True)
         keep = np.zeros(cand.shape, dtype=bool)
         if len(idx):
-            d = surface_distance(tm, pts)
-            keep[tuple(idx[d <= 0.5 * thickness].T)] = True
+            d = surface_distance(_trimesh().Trimesh(verts, faces, process=False), pts)
+            keep[tuple(idx[d <= reach].T)] = True
+        too_many(int(keep.sum()), False)
     idx = np.argwhere(keep)  # lexicographic (x, y, z): deterministic order
     centres = np.column_stack([axes[d][idx[:, d]] for d in range(3)]) if len(idx) else np.zeros((0, 3))
     if not len(idx):

@@ -321,6 +321,7 @@ def _voxels(src, spec, atom, label):
     from pathlib import Path
 
     from . import mesh as M
+    from .config import MAX_ATOMS
 
     if isinstance(src, Path):
         try:
@@ -334,7 +335,8 @@ def _voxels(src, spec, atom, label):
                                      spec.thickness, label)
     if key is not None and key in _VOXELS:
         return _VOXELS[key]
-    vox = M.voxelize(src, atom, scale=spec.scale, fill=spec.fill, thickness=spec.thickness, label=label)
+    vox = M.voxelize(src, atom, scale=spec.scale, fill=spec.fill, thickness=spec.thickness, label=label,
+                     max_atoms=MAX_ATOMS)
     if key is not None:
         if len(_VOXELS) >= 8:
             _VOXELS.pop(next(iter(_VOXELS)))
@@ -356,7 +358,7 @@ def _add_mesh(cfg, b, info, spec, atom, k):
         vox = _voxels(src, spec, atom, label)
     except M.MeshError as e:
         field = e.field or ("file" if spec.file is not None else "shape")
-        raise config_error(cfg, f"{key}.{field}", str(e)) from None
+        raise config_error(cfg, key if field == "atoms" else f"{key}.{field}", str(e)) from None
     n_atoms = len(np.unique(b.atom_ids())) + vox.count
     n_masses = b.mass_count + vox.count * atom.n_masses
     if vox.count > MAX_ATOMS or n_atoms > MAX_ATOMS or n_masses > MAX_MASSES:

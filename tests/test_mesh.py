@@ -202,6 +202,10 @@ def test_mesh_files_are_read_and_python_errors_say_what_to_do(tmp_path):
         M.voxelize(ball, atom, fill="shell")
     with pytest.raises(M.MeshError, match="does not tile space"):
         tc.SceneBuilder().add_mesh(ball, tc.atoms.hex_triple())
+    # a shell far over the cap is refused from a lower bound, before its exact distances
+    with pytest.raises(M.MeshError, match="fills at least .* more than the 1000 allowed"):
+        M.voxelize(M.vase(), tc.atoms.cube(mesh=0.003), fill="shell", thickness=0.02, max_atoms=1000)
+    assert M.voxelize(M.vase(), atom, fill="shell", thickness=0.02, max_atoms=1000).count <= 1000
 
 
 CFG = """scene:
@@ -218,7 +222,7 @@ simulation: {{dt: 1.0e-4, duration: 0.01}}
     ("file: junk.stl", "scene.meshes[0].file", "junk.stl"),
     ("file: nothing.obj", "scene.meshes[0].file", "nothing.obj: no such mesh file"),
     ("{shape: {type: sphere, radius: 0.002}, fill: shell, thickness: 0.0001}", "scene.meshes[0].scale", "gives no atom"),
-    ("shape: {type: box, extents: [0.5, 0.5, 0.5]}", "scene.meshes[0]", "15625 atoms, more than the 10000"),
+    ("shape: {type: box, extents: [0.5, 0.5, 0.5]}", "scene.meshes[0]", "fills 15625 cube atoms"),
     ("shape: {type: box}\n      atom: {type: hex_triple}", "scene.meshes[0].atom", "does not tile space"),
     ("shape: {type: cone}", "scene.meshes[0].shape", "vase, sphere or box"),
 ])
@@ -294,3 +298,13 @@ def test_vase_with_stronger_cement_survives_the_same_drop(halve, tmp_path_factor
     falls_whole_then_lands(rows)
     assert all(int(r["fragments"]) == 1 for r in rows), [r["fragments"] for r in rows]
     assert s["fragments_final"] == 1
+
+
+def test_meshes_together_over_the_scene_cap_are_refused_on_the_one_that_overflows(tmp_path, capsys):
+    cfgp = tmp_path / "two.yaml"
+    cfgp.write_text("scene:\n  meshes:\n"
+                    "    - {shape: {type: box, extents: [0.36, 0.36, 0.36]}}\n"
+                    "    - {shape: {type: box, extents: [0.36, 0.36, 0.36]}, position: [1, 0, 0]}\n")
+    assert main(["validate", str(cfgp)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{cfgp}:4: scene.meshes[1]: " in err[0] and "11664 atoms, more than the 10000" in err[0], err
