@@ -12,6 +12,10 @@
 # Measured (tests/test_mesh.py at dt = 1e-4 s and 5e-5 s): one piece until it lands, more than
 # 5 fragments 0.1 s after. At dt = 1e-4 s: 8 fragments at 0.36 s, 11 at 0.40 s, 21 at the end
 # (3011 of 8508 cement links broken).
+#
+# f64, not f32: each Verlet step adds T^2 g to a falling mass's height (1e-7 m at T = 1e-4 s,
+# 2.5e-8 m at T/2), while f32 heights between 0.5 and 1 m are 6e-8 m apart: rounded, the vase
+# falls 20 % too fast at T and does not fall at all at T/2.
 description: "open vase of 264 cube atoms (a shell), dropped from 0.5 m onto the ground: it shatters"
 scene:
   meshes:
@@ -37,6 +41,7 @@ simulation:
   dt: 1.0e-4
   duration: 1.0
   substeps: 9
+  precision: f64           # f32 cannot drop it: see the note above
 output:
   fps: 25
   resolution: [960, 540]

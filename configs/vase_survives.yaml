@@ -8,6 +8,10 @@
 # squashes a little, bounces and stands.
 #
 # Measured (tests/test_mesh.py at dt = 1e-4 s and 5e-5 s): 1 fragment in every frame.
+#
+# f64, not f32: each Verlet step adds T^2 g to a falling mass's height (1e-7 m at T = 1e-4 s,
+# 2.5e-8 m at T/2), while f32 heights between 0.5 and 1 m are 6e-8 m apart: rounded, the vase
+# falls 20 % too fast at T and does not fall at all at T/2.
 description: "the vase of vase_drop.yaml with a cement 5 times stiffer: it survives the 0.5 m drop in one piece"
 scene:
   meshes:
@@ -33,6 +37,7 @@ simulation:
   dt: 1.0e-4
   duration: 1.0
   substeps: 9
+  precision: f64           # f32 cannot drop it: see the note above
 output:
   fps: 25
   resolution: [960, 540]
