@@ -10,8 +10,8 @@
 # the wall tears, pieces fly off and the rest breaks up on the ground.
 #
 # Measured (tests/test_mesh.py at dt = 1e-4 s and 5e-5 s): one piece until it lands, more than
-# 5 fragments 0.1 s after. At dt = 1e-4 s: 8 fragments at 0.36 s, 11 at 0.40 s, 21 at the end
-# (3011 of 8508 cement links broken).
+# 5 fragments 0.1 s after. At dt = 1e-4 s: 18 fragments at 0.40 s, 21 at 0.44 s, 28 at the end
+# (3093 of 8508 cement links broken): two large pieces of the wall and many shards.
 #
 # f64, not f32: each Verlet step adds T^2 g to a falling mass's height (1e-7 m at T = 1e-4 s,
 # 2.5e-8 m at T/2), while f32 heights between 0.5 and 1 m are 6e-8 m apart: rounded, the vase

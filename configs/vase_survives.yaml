@@ -4,7 +4,7 @@
 # Same vase (264 cube atoms, 2000 kg/m^3, a shell 4.4 cm thick), same ground, friction, contact
 # distance and time step; only the cement's stiffness differs (3e4 N/m instead of 6e3: peak
 # cohesion 7.5 N a link instead of 1.5 N). The landing at 3.1 m/s at about 0.31 s breaks some
-# cement links near the foot (321 of 8508 at dt = 1e-4 s) but no piece comes off: the vase
+# cement links near the foot (324 of 8508 at dt = 1e-4 s) but no piece comes off: the vase
 # squashes a little, bounces and stands.
 #
 # Measured (tests/test_mesh.py at dt = 1e-4 s and 5e-5 s): 1 fragment in every frame.
