@@ -31,6 +31,7 @@ def _restore(state, snap: dict) -> None:
         getattr(state, name).from_numpy(snap[name])
     state.blowup[None] = snap["blowup"]
     state.cur, state.step = snap["cur"], snap["step"]
+    state.invalidate()
     state.dirty = True
 
 

@@ -193,17 +193,34 @@ class State:
     def b_prev(self) -> int:
         return (self.cur - 1) % 3
 
+    def invalidate(self) -> None:
+        """The host wrote device fields: forget the copies read back at this step."""
+        self._reads = {}
+
+    def _read(self, name: str, field) -> np.ndarray:
+        """One read back of ``field`` per step (every measure of a frame shares it)."""
+        reads = getattr(self, "_reads", None)
+        if reads is None or reads.get("_at") != (self.step, self.cur):
+            reads = self._reads = {"_at": (self.step, self.cur)}
+        if name not in reads:
+            reads[name] = field.to_numpy()
+        return reads[name]
+
     def positions(self) -> np.ndarray:
-        return self.X.to_numpy()[self.b_cur, : self.n].astype(np.float64)
+        return self._read("X", self.X)[self.b_cur, : self.n].astype(np.float64)
 
     def previous_positions(self) -> np.ndarray:
-        return self.X.to_numpy()[self.b_prev, : self.n].astype(np.float64)
+        return self._read("X", self.X)[self.b_prev, : self.n].astype(np.float64)
+
+    def link_states(self, nl: int) -> np.ndarray:
+        return self._read("link_state", self.link_state)[:nl].copy()
 
     def set(self, x_now: np.ndarray, x_prev: np.ndarray) -> None:
         buf = self.X.to_numpy()
         buf[self.b_cur, : self.n] = x_now
         buf[self.b_prev, : self.n] = x_prev
         self.X.from_numpy(buf)
+        self.invalidate()
         self.dirty = True  # the solver refreshes entry_dprev and the contact lists first
 
     def destroy(self) -> None:

@@ -226,6 +226,7 @@ class Simulation:
         S.step = int(snap["step"])
         S.blowup[None] = int(snap["blowup"])
         S.dirty = False  # entry_dprev and the contact grid come from the snapshot
+        S.invalidate()
         if env is not None:
             grid = env.contacts
             for name in self.ENV_STATE_FIELDS if grid is not None else ():
@@ -277,7 +278,7 @@ class Simulation:
 
     def link_states(self) -> np.ndarray:
         """Per-link state (0 intact, 1 broken), int array."""
-        return self.state.link_state.to_numpy()[: self.model.nl]
+        return self.state.link_states(self.model.nl)
 
     def energy(self) -> dict:
         """Energies in J. ``kinetic`` uses the backward-difference (half-step) velocity; every
@@ -353,6 +354,7 @@ class Simulation:
                 buf = f.to_numpy()
                 buf[:nl_old] = arr
                 f.from_numpy(buf)
+        self.state.invalidate()
         self.solver = Solver(self.model, self.state, self.dt, substeps=substeps, builder=b, execution=mode,
                              gpu=self.arch != "cpu")
         self._report = report
@@ -417,6 +419,21 @@ class Simulation:
         if env is None or not env.has_contacts:
             return {"grid_rebuilds": 0, "grid_growths": 0}
         return {"grid_rebuilds": env.contacts.rebuilds, "grid_growths": env.grid_growths}
+
+    def first_big_contact_step(self):
+        """The first step at which a big contact mass (radius over 1.5x the default, such as the
+        pendulum's bob) touched a mass of another atom, recorded on the device; None if never,
+        or when the scene has no contacts."""
+        env = self.solver.env
+        if env is None or not env.has_contacts:
+            return None
+        return env.contacts.first_big_contact_step()
+
+    def is_big_contact_mass(self, i: int) -> bool:
+        """Whether mass ``i`` is checked against every mass each step (and so watched for its
+        first contact by :meth:`first_big_contact_step`)."""
+        env = self.solver.env
+        return bool(env is not None and env.has_contacts and int(i) in set(env.contacts.big_np.tolist()))
 
     def max_stable_dt(self) -> float:
         """The stability bound on T (s) of DESIGN.md section 2 for this scene."""

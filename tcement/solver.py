@@ -211,7 +211,7 @@ class Solver:
                             f += (fs / d) * dx
                 fn = ti.cast(0.0, R)
                 if ti.static(has_env):
-                    fe = env_force(i, xi, xpi, bc, bp)
+                    fe = env_force(i, xi, xpi, bc, bp, step)
                     f += ti.Vector([fe[0], fe[1], fe[2]])
                     fn = fe[3]
                 acc = f * mass_inv[i] + g_vec

@@ -37,7 +37,7 @@ class Environment:
 
         ``prestep(bc, active, sidx)`` before a step's forces (``active``: the step runs; ``sidx``
         its index in the launch) (the contact lists' rebuild when one is due);
-        ``env_force(i, xi, xpi, bc, bp) -> (fx, fy, fz, f_normal)`` N on mass i;
+        ``env_force(i, xi, xpi, bc, bp, step) -> (fx, fy, fz, f_normal)`` N on mass i;
         ``env_finish(i, xi, xnew, fn, T2) -> xnew``: dry friction on the prediction, and the
         check that triggers the next rebuild."""
         import taichi as ti
@@ -57,12 +57,12 @@ class Environment:
                 rebuild(bc, active, sidx)
 
         @ti.func
-        def env_force(i, xi, xpi, bc, bp):
+        def env_force(i, xi, xpi, bc, bp, step):
             out = ti.Vector([0.0, 0.0, 0.0, 0.0], dt=R)
             if ti.static(has_sup):
                 out = sup_force(i, xi, xpi)
             if ti.static(has_contacts):
-                fc = contact_force(i, xi, xpi, bc, bp)
+                fc = contact_force(i, xi, xpi, bc, bp, step)
                 out += ti.Vector([fc[0], fc[1], fc[2], 0.0])
             return out
 

@@ -29,7 +29,9 @@ OVERFLOW = 0  # bits: 1 a grid cell, 2 a neighbour list overflowed at the last r
 NEED_REBUILD = 1  # a mass moved more than half the skin since the last build (or none yet)
 REBUILDS = 2  # rebuilds so far
 STEPS_DONE = 3  # steps a fused parallel launch completed before an overflow stopped it
-N_FLAGS = 4
+FIRST_BIG_CONTACT = 4  # first step at which a big mass (the pendulum's bob) touched another atom
+N_FLAGS = 5
+NO_CONTACT = 2**31 - 1
 
 
 def _field(fb, dtype, n, vec=0):
@@ -121,7 +123,13 @@ class ContactGrid:
 
     def reset(self) -> None:
         """Back to the state of a new grid: no rebuild counted yet, one due."""
-        fill_field(self.flags, np.array([0, 1, 0, 0], np.int32), N_FLAGS)
+        fill_field(self.flags, np.array([0, 1, 0, 0, NO_CONTACT], np.int32), N_FLAGS)
+
+    def first_big_contact_step(self):
+        """The first step at which a big mass (radius over 1.5x the default: the bob) touched a
+        mass of another atom, or None."""
+        v = int(self.flags[FIRST_BIG_CONTACT])
+        return None if v == NO_CONTACT else v
 
     @property
     def rebuilds(self) -> int:
@@ -144,7 +152,8 @@ class ContactGrid:
         it under a top-level ``if``: a CPU rebuild is rare and this avoids paying a thread-pool
         dispatch for each of its loops at every step); otherwise each loop is a parallel loop
         whose body checks the flag (GPUs).
-        ``force(i, xi, xpi, bc, bp)``: the contact force on mass i (N).
+        ``force(i, xi, xpi, bc, bp, step)``: the contact force on mass i (N); a big mass in
+        contact records ``step`` in FIRST_BIG_CONTACT (the impact, found without a read back).
         ``check_moved(i, xnew)``: raise NEED_REBUILD when mass i ends the step more than half the
         skin away from where the lists were built.
         """
@@ -319,7 +328,7 @@ class ContactGrid:
             return out
 
         @ti.func
-        def force(i, xi, xpi, bc, bp):
+        def force(i, xi, xpi, bc, bp, step):
             f = ti.Vector([0.0, 0.0, 0.0], dt=R)
             if collide[i] != 0:
                 # Summed in increasing index order of the other mass (the list is sorted), so
@@ -333,6 +342,7 @@ class ContactGrid:
                     for j in range(n):
                         if is_contact(i, j, xi, bc):
                             f += pair_force(i, j, xi, xpi, bc, bp)
+                            ti.atomic_min(flags[FIRST_BIG_CONTACT], step)
                 else:
                     base = i * ncap
                     for a in range(nbr_count[i]):
@@ -358,12 +368,13 @@ class ContactGrid:
     def pairs_numpy(self, x) -> np.ndarray:
         """Contact pairs (i<j) at ``x`` by a KD-tree search: different atoms, closer than
         r_i + r_j, both colliding, not joined by an intact cement link. For tests and energy."""
-        from ..cement import pairs_within
-
         r = self.radius_np
         idx = np.nonzero(self.collide_np)[0]
         if len(idx) < 2:
             return np.zeros((0, 2), np.int64)
+        S = self.state
+        from ..cement import pairs_within
+
         p = idx[pairs_within(x[idx], 2.0 * r[idx].max())]
         if not len(p):
             return p
@@ -373,11 +384,11 @@ class ContactGrid:
         p = p[keep]
         t = self.model.links
         if t.count and np.any(t.type == L.CEMENT) and len(p):
-            st = self.state.link_state.to_numpy()[: t.count]
+            st = S.link_states(t.count)
             cem = (t.type == L.CEMENT) & (st == 0)
-            bonded = {(int(a), int(b)) for a, b in t.pairs[cem]}
-            keep = np.array([(int(a), int(b)) not in bonded for a, b in p], dtype=bool)
-            p = p[keep]
+            n = np.int64(self.model.n)
+            bp = np.sort(t.pairs[cem].astype(np.int64), axis=1)
+            p = p[~np.isin(p[:, 0] * n + p[:, 1], bp[:, 0] * n + bp[:, 1])]
         return p
 
     def energy(self, x) -> float:

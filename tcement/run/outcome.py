@@ -100,11 +100,21 @@ class Tracker:
         return bool(np.linalg.norm(x[self.mobile_mask] - x[self.bob], axis=1).min() < self.bob_reach)
 
     def advance(self, nsteps: int, probe_every: float = 1e-3) -> None:
-        """Step ``nsteps``; until the bob first touches an atom, look for that every ``probe_every``
-        seconds of simulated time so ``t_impact`` is known finer than a frame."""
+        """Step ``nsteps``; until the bob first touches an atom, watch for it: when the bob is one
+        of the solver's big contact masses its first contact step comes from the device (exact to
+        the step); otherwise positions are probed every ``probe_every`` seconds of simulated time
+        so ``t_impact`` is known finer than a frame."""
         sim = self.sim
         if self.bob is None or self.t_impact is not None:
             sim.step(nsteps)
+            return
+        watched = getattr(sim, "is_big_contact_mass", None)
+        if watched is not None and watched(self.bob):
+            # the solver records the bob's first contact step on the device: no probing
+            sim.step(nsteps)
+            first = sim.first_big_contact_step()
+            if first is not None and first * sim.dt >= self.t0:
+                self.t_impact = first * sim.dt - self.t0
             return
         chunk = max(1, int(round(probe_every / sim.dt)))
         fused = int(getattr(getattr(sim, "solver", None), "fused", 1) or 1)
