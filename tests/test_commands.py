@@ -111,7 +111,7 @@ def test_bench_through_the_cli(tmp_path):
 
 
 # ----------------------------------------------------------------------------- Ctrl-C and SIGTERM
-SIGNAL_RUN = [MEDIUM, "--set", "simulation.duration=0.6", "--no-video", "--quiet"]
+SIGNAL_RUN = [MEDIUM, "--set", "simulation.duration=0.8", "--no-video", "--quiet"]
 
 
 @pytest.fixture(scope="module")
@@ -125,9 +125,12 @@ def uninterrupted(tmp_path_factory):
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_interrupt_exits_130_keeps_the_checkpoint_and_resume_gives_the_same_outputs(sig, uninterrupted):
     out = uninterrupted.parent / f"cut_{sig.name}"
+    # a shell starts background jobs with SIGINT ignored, and Python then installs no Ctrl-C
+    # handler: give the run the default disposition, as a terminal would
     proc = subprocess.Popen([sys.executable, "-m", "tcement.cli", "run", *map(str, SIGNAL_RUN), "--out", str(out),
                              "--checkpoint-every", "2"], cwd=ROOT, env=_env(), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     ck = out / "checkpoint" / "state.npz"
     wait_for(ck.is_file, proc)  # written atomically: a signal now finds a whole checkpoint
     proc.send_signal(sig)
