@@ -5,6 +5,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -142,6 +143,8 @@ def test_a_worker_killed_mid_cell_is_replaced_and_the_sweep_completes(tiny, tmp_
     df = box["df"]
     assert (df["status"] == "ok").all(), df[["status", "error"]]
     assert victim not in set(df["worker"])  # the killed worker's cell ran again on another one
+    # the killed cell's scratch folder was removed by the cell that ran after it
+    assert not list(Path(tempfile.gettempdir()).glob(f"tcement-cell-{pid}-*"))
 
 
 def test_a_cell_is_bit_identical_to_tcement_run_with_the_same_set_values(tiny, tmp_path, client):

@@ -84,6 +84,23 @@ def _still_from_video(out: Path) -> None:
         pass
 
 
+_SCRATCH = "tcement-cell-"
+
+
+def _clean_stale_scratch() -> None:
+    """Remove the scratch folders of cells whose worker process is gone (killed mid-cell)."""
+    for p in Path(tempfile.gettempdir()).glob(f"{_SCRATCH}*-*-*"):
+        pid = p.name[len(_SCRATCH):].split("-", 1)[0]
+        if not pid.isdigit() or not 0 < int(pid) < 2**22 or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(p, ignore_errors=True)
+        except (OSError, OverflowError):  # alive (another user's), or not a pid
+            pass
+
+
 def run_cell(cell: dict, timeout: float | None = None) -> dict:
     """Run one cell (``{"id", "config", "source", "outputs"}``; see engine.py) and return
     ``{"row": {...}, "files": {relative path: bytes}}``. Never raises for a problem of the
@@ -97,7 +114,8 @@ def run_cell(cell: dict, timeout: float | None = None) -> dict:
 
     t0 = time.perf_counter()
     row = {"status": "failed", "error": None, "worker": _worker_name()}
-    scratch = Path(tempfile.mkdtemp(prefix=f"tcement-cell-{cell['id']}-"))
+    _clean_stale_scratch()
+    scratch = Path(tempfile.mkdtemp(prefix=f"{_SCRATCH}{os.getpid()}-{cell['id']}-"))
     out = scratch / "cell"
     timer = None
     state = {"fired": False, "done": False}
@@ -143,6 +161,7 @@ def run_cell(cell: dict, timeout: float | None = None) -> dict:
             else:
                 row["error"] = _one_line(e)
             if isinstance(e, (KeyboardInterrupt, SystemExit)):
+                shutil.rmtree(scratch, ignore_errors=True)
                 raise
     except CellTimeout:  # fired between run() returning and the lock
         row["status"], row["error"] = "timeout", f"ran past the cell time limit of {timeout:g} s"
