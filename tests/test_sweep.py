@@ -79,7 +79,8 @@ def test_a_2x2_grid_runs_every_cell_then_a_rerun_skips_them(tiny, tmp_path, clie
         assert (out / name).stat().st_size > 0, name
     for cid in df["cell"]:
         files = {p.name for p in (out / "cells" / cid).iterdir()}
-        assert set(OUTPUT_NAMES) <= files and any(f.startswith("still_") for f in files), files
+        assert set(OUTPUT_NAMES) - {"trajectory.h5"} <= files, files  # (trajectory.h5: output.trajectory)
+        assert any(f.startswith("still_") for f in files), files
         assert not (out / "cells" / cid / "checkpoint").exists()
     stamp = {cid: (out / "cells" / cid / "summary.json").stat().st_mtime_ns for cid in df["cell"]}
     msgs.clear()
@@ -164,6 +165,10 @@ def test_a_cell_is_bit_identical_to_tcement_run_with_the_same_set_values(tiny, t
         for k in a.files:
             assert np.array_equal(a[k], b[k]), k
     assert (out / "cells" / df["cell"][0] / "breaks.csv").read_text() == (run_out / "breaks.csv").read_text()
+    # the cell's folder holds exactly the files of that run
+    cell_dir = out / "cells" / df["cell"][0]
+    assert sorted(p.relative_to(cell_dir) for p in cell_dir.rglob("*")) == \
+        sorted(p.relative_to(run_out) for p in run_out.rglob("*"))
 
 
 @pytest.mark.parametrize("args,needle", [
