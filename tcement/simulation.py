@@ -138,7 +138,8 @@ class Simulation:
     # ------------------------------------------------------------------ snapshots
     #: Per-step fields of the contact grid that a snapshot carries (neighbour lists, grid, the
     #: positions at the last build, and its flags: rebuild due, rebuild count).
-    ENV_STATE_FIELDS = ("build_pos", "nbr_list", "nbr_cement", "nbr_count", "cell_count", "cell_items", "flags")
+    ENV_STATE_FIELDS = ("build_pos", "nbr_list", "nbr_cement", "nbr_count", "cell_count", "cell_items", "flags",
+                        "first_contact")
     ENV_STATE_COUNTERS = ("grid_growths",)
 
     def fingerprint(self) -> str:

@@ -81,11 +81,14 @@ class Solver:
 
         grown = self.env.grid_growths if keep_counters else 0
         rebuilds = self.env.contacts.rebuilds if keep_counters else 0
+        first = self.env.contacts.first_contact.to_numpy() if keep_counters else None
         self.env.destroy()
         self.env = make_environment(self.builder, self.model, self.state, self.dt, capacity=capacity,
                                     list_capacity=list_capacity)
         self.env.grid_growths = grown
         self.env.contacts.flags[REBUILDS] = rebuilds
+        if first is not None:
+            self.env.contacts.first_contact.from_numpy(first)
         self._tree.destroy()
         self._build()
 

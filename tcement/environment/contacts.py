@@ -29,9 +29,8 @@ OVERFLOW = 0  # bits: 1 a grid cell, 2 a neighbour list overflowed at the last r
 NEED_REBUILD = 1  # a mass moved more than half the skin since the last build (or none yet)
 REBUILDS = 2  # rebuilds so far
 STEPS_DONE = 3  # steps a fused parallel launch completed before an overflow stopped it
-FIRST_BIG_CONTACT = 4  # first step at which a big mass (the pendulum's bob) touched another atom
-N_FLAGS = 5
-NO_CONTACT = 2**31 - 1
+N_FLAGS = 4
+NO_CONTACT = 2**31 - 1  # first_contact of a big mass that never touched
 
 
 def _field(fb, dtype, n, vec=0):
@@ -99,6 +98,9 @@ class ContactGrid:
         self.cell_count = _field(fb, ti.i32, self.ncell)
         self.cell_items = _field(fb, ti.i32, self.ncell * self.capacity)
         self.flags = _field(fb, ti.i32, N_FLAGS)
+        # per mass: the first step at which a big mass touched another atom (written by its own
+        # thread only; atomics there broke the Vulkan build of the step kernel)
+        self.first_contact = _field(fb, ti.i32, n)
         self._tree = fb.finalize()
 
         fill_field(self.radius, radius, n)
@@ -123,12 +125,15 @@ class ContactGrid:
 
     def reset(self) -> None:
         """Back to the state of a new grid: no rebuild counted yet, one due."""
-        fill_field(self.flags, np.array([0, 1, 0, 0, NO_CONTACT], np.int32), N_FLAGS)
+        fill_field(self.flags, np.array([0, 1, 0, 0], np.int32), N_FLAGS)
+        fill_field(self.first_contact, np.full(self.model.n, NO_CONTACT, np.int32), self.model.n)
 
     def first_big_contact_step(self):
         """The first step at which a big mass (radius over 1.5x the default: the bob) touched a
         mass of another atom, or None."""
-        v = int(self.flags[FIRST_BIG_CONTACT])
+        if not self.nbig:
+            return None
+        v = int(self.first_contact.to_numpy()[self.big_np].min())
         return None if v == NO_CONTACT else v
 
     @property
@@ -153,7 +158,7 @@ class ContactGrid:
         dispatch for each of its loops at every step); otherwise each loop is a parallel loop
         whose body checks the flag (GPUs).
         ``force(i, xi, xpi, bc, bp, step)``: the contact force on mass i (N); a big mass in
-        contact records ``step`` in FIRST_BIG_CONTACT (the impact, found without a read back).
+        contact records ``step`` in ``first_contact`` (the impact, found without a read back).
         ``check_moved(i, xnew)``: raise NEED_REBUILD when mass i ends the step more than half the
         skin away from where the lists were built.
         """
@@ -165,6 +170,7 @@ class ContactGrid:
         cell_count, cell_items, build_pos = self.cell_count, self.cell_items, self.build_pos
         nbr_list, nbr_count, flags = self.nbr_list, self.nbr_count, self.flags
         nbr_cement = self.nbr_cement
+        first_contact = self.first_contact
         big_list, nbig = self.big_list, self.nbig
         M, S = self.model, self.state
         atom = M.mass_atom
@@ -339,10 +345,13 @@ class ContactGrid:
                         if is_contact(i, j, xi, bc):
                             f += pair_force(i, j, xi, xpi, bc, bp)
                 elif is_big[i] != 0:
+                    touched = False
                     for j in range(n):
                         if is_contact(i, j, xi, bc):
                             f += pair_force(i, j, xi, xpi, bc, bp)
-                            ti.atomic_min(flags[FIRST_BIG_CONTACT], step)
+                            touched = True
+                    if touched and step < first_contact[i]:
+                        first_contact[i] = step
                 else:
                     base = i * ncap
                     for a in range(nbr_count[i]):
