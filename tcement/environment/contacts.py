@@ -285,6 +285,16 @@ class ContactGrid:
                 rebuild_loops(bx, active, sidx)
 
         @ti.func
+        def cemented(i, j):
+            """An intact cement link joins i and j (a scan of i's links)."""
+            held = False
+            for e in range(start[i], start[i + 1]):
+                if e_nbr[e] == j and e_type[e] == L.CEMENT:
+                    if lstate[e_link[e]] == 0:
+                        held = True
+            return held
+
+        @ti.func
         def is_contact(i, j, xi, bc):
             """True when j touches i: other atom, closer than r_i + r_j, no intact cement."""
             ok = False
@@ -294,10 +304,7 @@ class ContactGrid:
                 if dx.dot(dx) < rr * rr:
                     ok = True
                     if ti.static(has_cement):
-                        for e in range(start[i], start[i + 1]):
-                            if e_nbr[e] == j and e_type[e] == L.CEMENT:
-                                if lstate[e_link[e]] == 0:
-                                    ok = False
+                        ok = not cemented(i, j)
             return ok
 
         @ti.func
@@ -313,10 +320,7 @@ class ContactGrid:
                     if cl >= 0:
                         ok = lstate[cl] != 0
                     elif cl == -2:
-                        for e in range(start[i], start[i + 1]):
-                            if e_nbr[e] == j and e_type[e] == L.CEMENT:
-                                if lstate[e_link[e]] == 0:
-                                    ok = False
+                        ok = not cemented(i, j)
             return ok
 
         @ti.func
