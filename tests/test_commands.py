@@ -13,18 +13,9 @@ import sys
 import numpy as np
 import pytest
 
+from test_cli import DROP
 from test_reliability import MEDIUM, ROOT, _env, cli, same_outputs, wait_for
 
-DROP = """# a cube dropped on the ground
-scene:
-  blocks:
-    - atom: {type: cube, mesh: 0.02, mass: 0.01, stiffness: 2000, damping: 0.5}
-      position: [0.0, 0.0, 0.05]
-cement: {enabled: false}
-environment:
-  friction: {static: 0.6, kinetic: 0.5}
-simulation: {dt: 2.0e-4, duration: 0.2}
-"""
 SMALL = ["--set", "output.resolution=[160, 96]", "--quiet"]
 
 

@@ -4,7 +4,6 @@ the file an uninterrupted run writes."""
 
 import csv
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -15,20 +14,7 @@ import h5py
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-MEDIUM = ROOT / "configs" / "column_breaks_in_three.yaml"
-
-
-def _env():
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    env.pop("TCEMENT_DEBUG", None)
-    return env
-
-
-def cli(*args, timeout=300):
-    p = subprocess.run([sys.executable, "-m", "tcement.cli", *map(str, args)], capture_output=True, text=True,
-                       cwd=ROOT, env=_env(), timeout=timeout)
-    return p.returncode, p.stdout, p.stderr
+from test_reliability import MEDIUM, ROOT, _env, cli
 
 
 def h5_items(path: Path) -> dict:
