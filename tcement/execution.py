@@ -40,14 +40,13 @@ def _time_per_step(solver, state, snap, unit: int) -> float:
     solver.advance(unit)  # compile
     _restore(state, snap)
     best = float("inf")
-    reps = 1
     t0 = time.perf_counter()
     solver.advance(unit)
     one = max(time.perf_counter() - t0, 1e-7)
     reps = max(1, int(MEASURE_S / 3 / one))
     for _ in range(3):
         _restore(state, snap)
-        solver._prepare()
+        solver._prepare()  # outside the timing: it refreshes the damped lengths after the restore
         t0 = time.perf_counter()
         solver.advance(unit * reps)
         best = min(best, (time.perf_counter() - t0) / (unit * reps))
@@ -205,9 +204,4 @@ def runtime_threads() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-def describe(info: dict) -> str:
-    """One line: ``serial (measured: ...)``."""
-    return f"{info['mode']} ({info['reason']})"
-
-
-__all__ = ["EXECUTIONS", "make_solver", "describe"]
+__all__ = ["EXECUTIONS", "make_solver", "dispatch_cost", "runtime_threads"]
