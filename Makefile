@@ -1,13 +1,14 @@
 # tcement: the two commands of the README (`make demo`, `make test`) do every set-up step on a
-# fresh Debian machine: the virtual environment, the package, and Mesa's Vulkan (lavapipe) for
-# offscreen rendering when no Vulkan loader is present.
+# fresh Debian machine: the virtual environment, the package, Mesa's Vulkan (lavapipe) for
+# offscreen rendering when no Vulkan loader is present, and a virtual X server (xvfb, xauth,
+# xdotool) so the tests run `tcement view`'s window for real on a machine without a display.
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.tcement-installed
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test bench vulkan venv clean
+.PHONY: demo test bench vulkan display venv clean
 
 venv: $(STAMP)
 
@@ -29,13 +30,26 @@ vulkan:
 	  || echo "vulkan: could not install Mesa Vulkan; rendering will be skipped"; \
 	fi
 
+# Install a virtual X server (Xvfb, and xauth that xvfb-run needs) and xdotool (the viewer tests
+# send it key presses) when missing. Not fatal either: without them the viewer tests are skipped
+# with the reason, and `tcement view` needs a real display anyway.
+display:
+	@if command -v Xvfb >/dev/null && command -v xauth >/dev/null && command -v xdotool >/dev/null; then \
+	  echo "display: Xvfb, xauth and xdotool present"; \
+	else \
+	  echo "display: installing xvfb xauth xdotool"; \
+	  ( $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq \
+	      xvfb xauth xdotool >/dev/null ) \
+	  || echo "display: could not install xvfb/xauth/xdotool; the viewer tests will be skipped"; \
+	fi
+
 # Renders the paper's medium-cement column (fig. 7) to renders/column_breaks_in_three/:
 # frames/, column_breaks_in_three.mp4, metrics.csv, summary.json, breaks.csv, plots/. --force:
 # the demo re-renders its own folder on every call.
 demo: $(STAMP) vulkan
 	$(VENV)/bin/tcement run configs/column_breaks_in_three.yaml --force
 
-test: $(STAMP) vulkan
+test: $(STAMP) vulkan display
 	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -n 2 --dist loadfile
 
 bench: $(STAMP)

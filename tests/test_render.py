@@ -292,3 +292,72 @@ def test_renderer_options_are_checked(cube):
         assert a.render(sim).shape == (48, 64, 3)
     with Renderer(sim, 80, 60) as c:
         assert c.render(sim).shape == (60, 80, 3)
+
+
+def hue_at(img, px, py):
+    return [hue(img[int(v), int(u)].astype(float)) for u, v in zip(px, py)]
+
+
+@needs_vulkan
+def test_colour_modes_speed_stretch_and_cement_zone(cube):
+    """"speed": a fast mass at the top of the scale, still ones at its bottom; "stretch": links
+    all 1 % longer (or shorter) than when the drawing was built tint everything red (or blue) by
+    the signed square-root scale; "cement_zone": the masses of an intact cement link at rest take
+    the zone-2 colour, those of a broken one stay neutral."""
+    sim = cube
+    x0, xp0 = sim.positions(), sim.previous_positions()
+    with Renderer(sim, W, H, camera=CUBE_CAMERA, background=WHITE, show_ground=False, color_by="speed") as r:
+        px, py, _ = r.project(x0)
+        v = np.zeros((8, 3))
+        v[0] = (0.0, 0.0, 2.0 * r.drawing.speed_full)
+        sim.set_velocities(v)
+        try:
+            speed = r.render(sim)
+        finally:
+            sim.set_positions(x0, previous=xp0)
+        r.color_by = "stretch"
+        c = x0.mean(axis=0)
+        longer = r.render(sim, positions=c + 1.01 * (x0 - c))
+        shorter = r.render(sim, positions=c + 0.99 * (x0 - c))
+        with pytest.raises(ValueError, match="color_by"):
+            r.color_by = "mass"
+    got = hue_at(speed, px, py)
+    assert got[0] @ hue(C.SPEED_SCALE[-1]) > 0.995, got[0]
+    assert all(g @ hue(C.SPEED_SCALE[0]) > 0.995 for g in got[1:]), got
+    for img, e in ((longer, 0.5), (shorter, -0.5)):  # 1 % of the 2 % full-colour strain
+        want = hue(C.strain_colors([e])[0])
+        assert all(g @ want > 0.999 for g in hue_at(img, px, py)), (e, hue_at(img, px, py))
+
+    pairs = two_pair_sim()
+    try:
+        cam = {"position": (0.25, -1.6, 0.5), "lookat": (0.25, 0.0, 0.5), "fov": 40}
+        with Renderer(pairs, W, H, camera=cam, background=WHITE, show_ground=False, color_by="cement_zone") as r:
+            img = r.render(pairs)
+            qx, qy, _ = r.project(pairs.positions())
+    finally:
+        pairs.close()
+    got = hue_at(img, qx, qy)
+    assert all(g @ hue(C.NEUTRAL_COLOR) > 0.999 for g in got[:2]), got  # the broken link's masses
+    assert all(g @ hue(C.CEMENT_COHESION_LOW) > 0.995 for g in got[2:]), got  # the intact one's
+
+
+@needs_vulkan
+def test_a_movable_camera_draws_what_a_drawing_built_for_that_camera_draws(cube):
+    """set_camera: the ground's screen triangles and the light follow the new camera, the room
+    kept for other views covers no pixel (the picture equals a fresh renderer's); a drawing built
+    for one camera refuses a view whose ground needs more triangles than it has room for."""
+    sim = cube
+    near = Camera((0.4, -0.5, 0.55), (0.05, 0.05, 0.2), (0, 0, 1), 45)
+    far = Camera((0.9, -1.4, 0.9), (0.05, 0.05, 0.25), (0, 0, 1), 40)
+    with Renderer(sim, W, H, camera=near, ground_height=0.0, movable_camera=True) as moved:
+        first = moved.render(sim)
+        moved.drawing.set_camera(far)
+        again = moved.render(sim)
+        with Renderer(sim, W, H, camera=far, ground_height=0.0) as fresh:
+            want = fresh.render(sim)
+            top = Camera((0.05, 0.05, 3.0), (0.05, 0.05, 0.0), (0, 1, 0), 90)  # the ground fills the picture
+            with pytest.raises(ValueError, match="movable_camera"):
+                fresh.drawing.set_camera(top)
+            assert np.array_equal(fresh.render(sim), want)  # a refused camera changes nothing
+    assert not np.array_equal(first, again)
+    assert np.array_equal(again, want)

@@ -1,4 +1,5 @@
-"""Colours (linear RGB in [0, 1]) for masses, fragments, cement zones, ground and background."""
+"""Colours (linear RGB in [0, 1]) for masses, fragments, cement zones, speeds, strains, ground and
+background."""
 
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ PALETTE = np.array([
     [0.92, 0.60, 0.55],  # salmon
 ])
 FIXED_COLOR = np.array([0.28, 0.29, 0.32])  # atoms made only of fixed masses (pivots, supports)
+NEUTRAL_COLOR = np.array([0.80, 0.80, 0.78])  # masses a colour mode says nothing about
 
 #: Cement link colours by zone (DESIGN.md section 3).
 CEMENT_COMPRESSION = np.array([0.15, 0.40, 1.00])  # zone 1, d < d0
@@ -64,3 +66,33 @@ def cement_colors(d, rest, dbreak, dfree) -> np.ndarray:
     coh = (1.0 - s) * CEMENT_COHESION_LOW + s * CEMENT_COHESION_HIGH
     zone = cement_zone(d, rest, dbreak, dfree)[:, None]
     return np.where(zone == 1, CEMENT_COMPRESSION, np.where(zone == 2, coh, CEMENT_REPULSION))
+
+
+#: Sequential scale of the "speed" mode, dark blue (rest) through teal and green to yellow.
+SPEED_SCALE = np.array([
+    [0.20, 0.16, 0.42],
+    [0.17, 0.38, 0.58],
+    [0.12, 0.60, 0.58],
+    [0.42, 0.80, 0.38],
+    [0.99, 0.91, 0.15],
+])
+STRAIN_SHORTER = np.array([0.10, 0.30, 0.95])  # "stretch" mode, fully compressed
+STRAIN_LONGER = np.array([0.95, 0.12, 0.10])  # "stretch" mode, fully stretched
+
+
+def speed_colors(s) -> np.ndarray:
+    """(n, 3) colours of values ``s`` in [0, 1] (clipped) on :data:`SPEED_SCALE`."""
+    s = np.clip(np.asarray(s, dtype=np.float64).reshape(-1), 0.0, 1.0) * (len(SPEED_SCALE) - 1)
+    k = np.minimum(s.astype(np.int64), len(SPEED_SCALE) - 2)
+    w = (s - k)[:, None]
+    return (1.0 - w) * SPEED_SCALE[k] + w * SPEED_SCALE[k + 1]
+
+
+def strain_colors(e) -> np.ndarray:
+    """(n, 3) colours of signed strains ``e`` given as fractions of their full-colour strain:
+    :data:`NEUTRAL_COLOR` at 0, :data:`STRAIN_SHORTER` at -1 and below, :data:`STRAIN_LONGER` at 1 and
+    above, along the square root of the magnitude so that small strains show."""
+    e = np.asarray(e, dtype=np.float64).reshape(-1)
+    w = np.sqrt(np.clip(np.abs(e), 0.0, 1.0))[:, None]
+    end = np.where((e < 0)[:, None], STRAIN_SHORTER, STRAIN_LONGER)
+    return (1.0 - w) * NEUTRAL_COLOR + w * end

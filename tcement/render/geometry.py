@@ -10,6 +10,8 @@ from . import colors as C
 #: Atom names drawn as masses and lines even in the "solid" style (their convex hull would hide
 #: the shape: a helix is a thin spring).
 LINEIC_ATOMS = ("helix",)
+#: Cells along each side of the ground's checkerboard.
+GROUND_CELLS = 24
 
 
 def _plane_basis(n: np.ndarray):
@@ -152,7 +154,7 @@ def nice_step(x: float) -> float:
     return float((5.0 if m >= 5 else 2.0 if m >= 2 else 1.0) * 10 ** e)
 
 
-def ground_quads(center_xy, half: float, height: float, cells: int = 24):
+def ground_quads(center_xy, half: float, height: float, cells: int = GROUND_CELLS):
     """Checkerboard ground tiles at z = ``height`` (m): corners (q, 4, 3) counter-clockwise seen
     from above, colours (q, 3) and the tile size (m). Tiles are aligned with the world grid."""
     step = nice_step(2.0 * half / cells)
@@ -188,7 +190,7 @@ def _clip_polygon(poly: np.ndarray, depth: np.ndarray, near: float):
 
 
 def ground_screen_triangles(camera, width: int, height: int, center_xy, half: float, ground_z: float,
-                            light_dir=(0.35, -0.45, 0.82), cells: int = 24,
+                            light_dir=(0.35, -0.45, 0.82), cells: int = GROUND_CELLS,
                             background=(C.BACKGROUND_BOTTOM, C.BACKGROUND_TOP)):
     """The ground plane as screen-space triangles for ``canvas.triangles``: vertices (t*3, 2) in
     GGUI canvas coordinates ([0, 1], origin bottom-left), per-vertex colours (t*3, 3), float32.
