@@ -328,17 +328,28 @@ def test_colour_modes_speed_stretch_and_cement_zone(cube):
         want = hue(C.strain_colors([e])[0])
         assert all(g @ want > 0.999 for g in hue_at(img, px, py)), (e, hue_at(img, px, py))
 
-    pairs = two_pair_sim()
+    # a broken cement link (i-j), and a chain q-k-m: k-m at rest (zone 2), q-k in zone 3, intact
+    b = tc.SceneBuilder(gravity=(0.0, 0.0, 0.0))
+    i, j = b.add_mass((0.0, 0.0, 0.6), 0.01), b.add_mass((0.5, 0.0, 0.6), 0.01)
+    q, k, m = (b.add_mass((x, 0.0, 0.4), 0.01) for x in (-0.5, 0.0, 0.5))
+    b.add_link(i, j, tc.Cement(stiffness=100.0), rest_length=0.1)
+    b.add_link(k, m, tc.Cement(stiffness=100.0), rest_length=0.5)
+    b.add_link(q, k, tc.Cement(stiffness=100.0), rest_length=0.5 / 1.045)  # between break (1.03) and free (1.06)
+    chain = b.finalize(dt=1e-4, precision="f64")
     try:
-        cam = {"position": (0.25, -1.6, 0.5), "lookat": (0.25, 0.0, 0.5), "fov": 40}
-        with Renderer(pairs, W, H, camera=cam, background=WHITE, show_ground=False, color_by="cement_zone") as r:
-            img = r.render(pairs)
-            qx, qy, _ = r.project(pairs.positions())
+        chain.step(1)
+        assert list(chain.link_states()) == [1, 0, 0]
+        cam = {"position": (0.0, -2.2, 0.5), "lookat": (0.0, 0.0, 0.5), "fov": 40}
+        with Renderer(chain, W, H, camera=cam, background=WHITE, show_ground=False, color_by="cement_zone") as r:
+            img = r.render(chain)
+            qx, qy, _ = r.project(chain.positions())
     finally:
-        pairs.close()
+        chain.close()
     got = hue_at(img, qx, qy)
     assert all(g @ hue(C.NEUTRAL_COLOR) > 0.999 for g in got[:2]), got  # the broken link's masses
-    assert all(g @ hue(C.CEMENT_COHESION_LOW) > 0.995 for g in got[2:]), got  # the intact one's
+    # each mass: its most stretched intact link's zone (k has one in zone 2 and one in zone 3)
+    for g, want in zip(got[2:], (C.CEMENT_REPULSION, C.CEMENT_REPULSION, C.CEMENT_COHESION_LOW)):
+        assert g @ hue(want) > 0.995, (got, want)
 
 
 @needs_vulkan
