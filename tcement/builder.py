@@ -13,6 +13,7 @@ import numpy as np
 
 from . import links as L
 from .links import ViscoElastic as ViscoElasticLink
+from .transforms import as_vec3, rotation_matrix
 
 
 @dataclass
@@ -40,46 +41,6 @@ def _empty_table() -> dict:
     return {k: [] for k in LinkTable.__dataclass_fields__}
 
 
-def as_vec3(value, what: str, unit: str = "") -> np.ndarray:
-    """``value`` as a finite float64 3-vector, or a ValueError naming ``what``."""
-    unit = f" ({unit})" if unit else ""
-    try:
-        arr = np.asarray(value, dtype=np.float64).reshape(3)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be a 3-vector of numbers{unit}, got {value!r}") from None
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{what} must be finite, got {value!r}")
-    return arr
-
-
-_as_vec3 = as_vec3
-
-
-def rotation_matrix(rotation) -> np.ndarray:
-    """3x3 rotation from None (identity), a 3x3 proper rotation matrix, or a rotation vector
-    (axis * angle, rad)."""
-    if rotation is None:
-        return np.eye(3)
-    try:
-        r = np.asarray(rotation, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"rotation must be a 3x3 matrix or a rotation vector, got {rotation!r}") from None
-    if not np.all(np.isfinite(r)):
-        raise ValueError(f"rotation must be finite, got {rotation!r}")
-    if r.shape == (3,):
-        th = float(np.linalg.norm(r))
-        if th == 0:
-            return np.eye(3)
-        k = r / th
-        K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-        return np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * (K @ K)
-    if r.shape == (3, 3):
-        if not np.allclose(r @ r.T, np.eye(3), atol=1e-8) or np.linalg.det(r) < 0:
-            raise ValueError("rotation matrix must be proper (R R^T = I, det R = +1)")
-        return r
-    raise ValueError(f"rotation must be a 3x3 matrix or a rotation vector, got shape {r.shape}")
-
-
 def _broadcast(value, n: int, what: str) -> np.ndarray:
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim == 0:
@@ -97,7 +58,7 @@ class SceneBuilder:
     """
 
     def __init__(self, gravity=(0.0, 0.0, -9.81), medium_damping: float = 0.0):
-        self.gravity = _as_vec3(gravity, "gravity")
+        self.gravity = as_vec3(gravity, "gravity")
         md = float(medium_damping)
         if not np.isfinite(md) or md < 0:
             raise ValueError(f"medium_damping must be finite and >= 0 (N*s/m), got {medium_damping!r}")
@@ -146,10 +107,10 @@ class SceneBuilder:
         ``atom``: the atom id it belongs to; by default each mass is an atom of its own.
         """
         ids = self.add_masses(
-            _as_vec3(position, "position")[None, :],
+            as_vec3(position, "position")[None, :],
             np.array([mass], dtype=np.float64) if np.ndim(mass) == 0 else mass,
             fixed=np.array([bool(fixed)]),
-            velocities=_as_vec3(velocity, "velocity")[None, :],
+            velocities=as_vec3(velocity, "velocity")[None, :],
             atom=atom,
         )
         return int(ids[0])
@@ -210,10 +171,10 @@ class SceneBuilder:
         for every mass; ``fixed`` True fixes the whole atom (e.g. an invisible ceiling block).
         Returns the new atom id."""
         R = rotation_matrix(rotation)
-        v = _as_vec3(velocity, "velocity")
+        v = as_vec3(velocity, "velocity")
         vel = np.repeat(v[None, :], atom.n_masses, axis=0)
         fx = np.full(atom.n_masses, bool(fixed))
-        ids, _ = atom.add_to(self, rotation=R, position=_as_vec3(position, "position"), fixed=fx,
+        ids, _ = atom.add_to(self, rotation=R, position=as_vec3(position, "position"), fixed=fx,
                              velocities=vel)
         return int(self.atom_ids()[ids[0]])
 
@@ -260,8 +221,8 @@ class SceneBuilder:
         rotated then translated, as one component. Returns the new atom ids (a list); cement
         between components is added later with ``cement(..., between="components")``."""
         R = rotation_matrix(rotation)
-        pos = other.positions() @ R.T + _as_vec3(position, "position")
-        vel = other.velocities() @ R.T + _as_vec3(velocity, "velocity")
+        pos = other.positions() @ R.T + as_vec3(position, "position")
+        vel = other.velocities() @ R.T + as_vec3(velocity, "velocity")
         old_atoms = other.atom_ids()
         uniq = np.unique(old_atoms)
         remap = {int(a): self.new_atom_id(other.atom_names.get(int(a), "")) for a in uniq}
@@ -358,7 +319,7 @@ class SceneBuilder:
         ``angle`` (rad) in the vertical ``plane`` ("xz", "yz", or a horizontal 3-vector giving
         the swing direction; positive angles lift the bob towards -direction so that it swings
         towards +direction), held by a stiff visco-elastic rod. Returns the bob's mass index."""
-        piv = _as_vec3(pivot, "pivot")
+        piv = as_vec3(pivot, "pivot")
         m = float(bob_mass)
         Lr = float(length)
         if not (np.isfinite(m) and m > 0):
@@ -373,7 +334,7 @@ class SceneBuilder:
                 raise ValueError(f"plane must be 'xz', 'yz' or a horizontal vector, got {plane!r}")
             e = np.array([1.0, 0.0, 0.0]) if plane == "xz" else np.array([0.0, 1.0, 0.0])
         else:
-            e = _as_vec3(plane, "plane")
+            e = as_vec3(plane, "plane")
             e[2] = 0.0
             if np.linalg.norm(e) == 0:
                 raise ValueError("plane vector must have a horizontal component")

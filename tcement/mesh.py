@@ -434,7 +434,7 @@ def place(builder, vox: Voxels, atom, position=(0.0, 0.0, 0.0), rotation=None, d
     fixed. The same masses and links as ``builder.add_atom`` once per cell, added in bulk.
     Returns the new atom ids (int64 array)."""
     from . import links as L
-    from .builder import as_vec3, rotation_matrix
+    from .transforms import as_vec3, rotation_matrix
 
     R = rotation_matrix(rotation)
     pos = as_vec3(position, "position", "m")

@@ -87,7 +87,7 @@ def _yaw(deg: float) -> np.ndarray:
 
 
 def _rotvec_matrix(deg_vec) -> np.ndarray:
-    from .builder import rotation_matrix
+    from .transforms import rotation_matrix
 
     return rotation_matrix(np.radians(np.asarray(deg_vec, dtype=np.float64)))
 
@@ -223,7 +223,7 @@ def populate(cfg):
             _add(b, info, atom, base + R @ off, rotation=R,
                  groups=[f"wall{k}", f"wall{k}.row{r}", f"wall{k}.row{r}.atom{c}"], key=f"scene.walls[{k}]")
     # ---------------------------------------------------------------- piles
-    from .builder import rotation_matrix
+    from .transforms import rotation_matrix
 
     rng = np.random.default_rng(cfg.simulation.seed)
     for k, s in enumerate(cfg.scene.piles):

@@ -5,7 +5,10 @@ import json
 
 import numpy as np
 
-from tcement import bench, bench_cases
+from tcement.bench import cases as bench_cases
+from tcement.bench import cli as bench
+from tcement.bench.machine import machine
+from tcement.bench.results import merge_and_write
 
 ROW_KEYS = ("case", "masses", "links", "precision", "threads", "dt", "steps_per_s", "link_steps_per_s")
 ERROR_KEYS = ("position", "position_rms", "position_all", "energy", "energy_drift", "broken_links",
@@ -49,8 +52,7 @@ def test_work_precision_and_outputs(tmp_path):
     lat["section"] = "scaling"
     assert lat["masses"] == 80 and lat["bytes_per_mass"] >= 0
     summary = {"precision": {"elastic": {"order": wp["order"]}}}
-    bench.merge_and_write(str(tmp_path), rows + [lat], ["precision", "scaling"], summary, {}, True,
-                          bench.machine())
+    merge_and_write(str(tmp_path), rows + [lat], ["precision", "scaling"], summary, {}, True, machine())
     data = json.loads((tmp_path / "bench.json").read_text())
     for k in ("date", "cpu", "cores", "python", "taichi"):
         assert k in data["machine"]
@@ -65,7 +67,7 @@ def test_work_precision_and_outputs(tmp_path):
 def test_peers_section_skips_with_one_reason_without_lammps(monkeypatch, capsys):
     import importlib.util
 
-    from tcement import bench_peers
+    from tcement.bench import peers as bench_peers
 
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "lammps" else real(name, *a))
@@ -79,7 +81,7 @@ def test_peers_section_skips_with_one_reason_without_lammps(monkeypatch, capsys)
 def test_report_has_the_peers_links_and_vulkan_sections(tmp_path):
     """The report's "vs LAMMPS", damped-links and Vulkan sections from rows of the shapes the
     sections write (numbers made up: only the layout is checked)."""
-    from tcement import bench_report
+    from tcement.bench import report as bench_report
 
     data = {"machine": {}, "sections": {"peers": {"notes": []}, "links": {"notes": []},
                                          "vulkan": {"notes": ["lavapipe"]}},

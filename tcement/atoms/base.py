@@ -271,7 +271,7 @@ class Atom:
     def transformed(self, rotation=None, position=(0.0, 0.0, 0.0)) -> np.ndarray:
         """Positions (n, 3) m after rotating about the local origin by ``rotation`` (3x3 proper
         rotation matrix, or None) and then translating by ``position`` (m)."""
-        from ..builder import as_vec3  # numpy-only helper shared with the scene builder
+        from ..transforms import as_vec3
 
         R = _rotation(rotation)
         return self.positions @ R.T + as_vec3(position, "position")

@@ -32,8 +32,8 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
-from .errors import (ConfigError, _allowed, _fmt_path, _key_loc, _line_for, _model_at, _short,  # noqa: F401
-                     config_error, format_validation_error)
+from .errors import _allowed, _fmt_path, _key_loc, _model_at, format_validation_error  # noqa: F401
+from .problems import ConfigError, _line_for, _short, config_error  # noqa: F401
 from .guards import (MAX_CONFIG_BYTES, _MAX_DEPTH, _MAX_NODES, _check_nesting, _check_tree,  # noqa: F401
                      _load_checked, _Loader, _yaml_problem, key_lines, load_yaml_text)
 from .schema import (ATOM_TYPES, MAX_ATOMS, MAX_COORDINATE, MAX_FRAMES, MAX_HELIX_MASSES,  # noqa: F401

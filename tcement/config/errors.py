@@ -1,5 +1,6 @@
-"""Config errors: :class:`ConfigError` and the one-line messages made from pydantic's
-validation errors and from checks on a loaded config (``file:line: key.path: problem``)."""
+"""The one-line messages made from pydantic's validation errors (``file:line: key.path: problem``),
+with the allowed values and close matches read from the schema. Problems found by checks on a
+loaded config are :mod:`.problems`."""
 
 from __future__ import annotations
 
@@ -7,18 +8,9 @@ import re
 
 from pydantic import BaseModel, ValidationError
 
-__all__ = ["ConfigError", "config_error", "format_validation_error"]
+from .problems import _line_for, _short
 
-
-class ConfigError(ValueError):
-    """A config problem; ``str(err)`` is one line: ``file:line: key.path: problem``."""
-
-    def __init__(self, message: str, path: str | None = None, key: str | None = None,
-                 line: int | None = None):
-        super().__init__(message)
-        self.path = path
-        self.key = key
-        self.line = line
+__all__ = ["format_validation_error"]
 
 
 def _fmt_path(loc) -> str:
@@ -105,22 +97,6 @@ def _did_you_mean(loc, got) -> str:
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
-def _short(v) -> str:
-    s = repr(v)
-    return s if len(s) <= 60 else s[:57] + "..."
-
-
-def _line_for(lines: dict, loc, extra_key: bool) -> int | None:
-    key = tuple(loc)
-    if extra_key and key + ("<key>",) in lines:
-        return lines[key + ("<key>",)]
-    while key:
-        if key in lines:
-            return lines[key]
-        key = key[:-1]
-    return None
-
-
 def _key_loc(loc, data) -> tuple:
     """``loc`` of a pydantic error without the union branch / function names pydantic puts in it
     (``function-after[...]``, ``tuple[...]``, ``'x'``): an entry is kept when it is a key (or
@@ -197,18 +173,3 @@ def format_validation_error(exc: ValidationError, source: str, lines: dict, over
         rest = ", ".join(t.split(":")[0] for _, t in msgs[1:4])
         more = f" (and {len(msgs) - 1} more: {rest}{', ...' if len(msgs) > 4 else ''})"
     return f"{where}: {text}{more}"
-
-
-def config_error(cfg, key: str, message: str) -> ConfigError:
-    """A ConfigError about ``key`` (dotted path, list items as [i]) of a loaded config, with its line."""
-    src = getattr(cfg, "_source", None) or "<config>"
-    lines = getattr(cfg, "_lines", None) or {}
-    loc = []
-    for part in re.findall(r"[^.\[\]]+|\[\d+\]", key):
-        loc.append(int(part[1:-1]) if part.startswith("[") else part)
-    line = _line_for(lines, tuple(loc), False)
-    where = f"{src}:{line}" if line else src
-    over = getattr(cfg, "_overrides", None) or set()
-    tag = " [from --set]" if any(o == key or o.startswith((key + ".", key + "[")) or key.startswith((o + ".", o + "["))
-                                 for o in over) else ""
-    return ConfigError(f"{where}: {key}: {message}{tag}", path=src, key=key, line=line)

@@ -8,7 +8,7 @@ import re
 
 import yaml
 
-from .errors import ConfigError, _short
+from .problems import ConfigError, _short
 
 __all__ = ["MAX_CONFIG_BYTES", "key_lines", "load_yaml_text"]
 

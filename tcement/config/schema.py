@@ -10,7 +10,7 @@ from typing import Annotated, Literal, Optional, Union
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, field_validator,
                       model_validator)
 
-from .errors import _short, config_error
+from .problems import _short, config_error
 
 __all__ = ["Config", "AtomSpec", "CementSpec", "RegionSpec", "ColumnSpec", "WallSpec", "PileSpec",
            "BlockSpec", "MeshSpec", "VaseShape", "SphereShape", "BoxShape", "MESH_ATOM_TYPES", "SceneSpec",

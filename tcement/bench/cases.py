@@ -25,6 +25,9 @@ SPACING = 0.01  # m
 MASS = 0.01  # kg
 STIFFNESS = 1000.0  # N/m
 DT = 1e-4  # s
+#: The reference lattices of ``bench core`` (and ``peers``) and of ``bench scaling`` (nx, ny, nz).
+LATTICES = {"small": (10, 10, 16), "large": (40, 40, 40)}
+SCALING = {"1e3": (10, 10, 10), "1e4": (20, 20, 25), "1e5": (40, 50, 50), "1e6": (100, 100, 100)}
 
 
 # --------------------------------------------------------------------------- memory

@@ -23,6 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .cases import LATTICES
+from .runner import mega, record
+
 MARK = "PEERS_JSON "
 
 
@@ -50,7 +53,7 @@ def _env() -> dict:
 
 
 def _subprocess(spec: dict, timeout: float = 900.0) -> dict:
-    cmd = [sys.executable, "-m", "tcement.bench_peers", json.dumps(spec)]
+    cmd = [sys.executable, "-m", "tcement.bench.peers", json.dumps(spec)]
     try:
         out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=_env())
     except subprocess.TimeoutExpired:
@@ -66,8 +69,8 @@ def lammps_lattice(shape, threads: int, seconds: float, precision_note: str = "f
     """Run the reference lattice in LAMMPS in this process; returns steps/s and link-steps/s."""
     from lammps import lammps
 
-    from .bench_cases import DT, MASS, SPACING, STIFFNESS
-    from .lattice import cubic_lattice
+    from ..lattice import cubic_lattice
+    from .cases import DT, MASS, SPACING, STIFFNESS
 
     nx, ny, nz = (int(v) for v in shape)
     pos, pairs = cubic_lattice(nx, ny, nz, spacing=SPACING)
@@ -123,8 +126,6 @@ def _best(rows):
 def peers(seconds: float = 2.0, sizes=("small", "large"), precisions=("f32", "f64"), threads=(1, 2),
           repeats: int = 3):
     """The side-by-side section: rows for both sides and the ratios; (rows, summary, notes)."""
-    from .bench import LATTICES, _case, _m
-
     why = lammps_available()
     if why is not None:
         print(f"  peers skipped: {why}", flush=True)
@@ -139,7 +140,7 @@ def peers(seconds: float = 2.0, sizes=("small", "large"), precisions=("f32", "f6
                 for th in threads:
                     spec = {"kind": "lattice", "shape": list(shape), "precision": prec, "threads": int(th),
                             "collisions": False, "seconds": float(seconds), "case": f"peers_{size}"}
-                    r = _case("peers", spec, rows)
+                    r = record("peers", spec, rows)
                     if r is not None:
                         r.update(side="tcement", repeat=rep)
                         ours[prec].append(r)
@@ -151,7 +152,7 @@ def peers(seconds: float = 2.0, sizes=("small", "large"), precisions=("f32", "f6
                 r.update(section="peers", repeat=rep, size=size)
                 rows.append(r)
                 theirs.append(r)
-                print(f"  lammps  {size} {th} thr: {_m(r['link_steps_per_s'])} link-steps/s", flush=True)
+                print(f"  lammps  {size} {th} thr: {mega(r['link_steps_per_s'])} link-steps/s", flush=True)
         lb = _best(theirs)
         for prec in precisions:
             ob = _best(ours[prec])
@@ -162,8 +163,8 @@ def peers(seconds: float = 2.0, sizes=("small", "large"), precisions=("f32", "f6
                                         "tcement_threads": ob["threads"], "tcement_execution": ob.get("execution"),
                                         "lammps": lb["link_steps_per_s"], "lammps_threads": lb["threads"],
                                         "ratio": ratio}
-            print(f"  {size} {prec}: tcement {_m(ob['link_steps_per_s'])} ({ob['threads']} thr, "
-                  f"{ob.get('execution')}) / LAMMPS {_m(lb['link_steps_per_s'])} ({lb['threads']} thr) = "
+            print(f"  {size} {prec}: tcement {mega(ob['link_steps_per_s'])} ({ob['threads']} thr, "
+                  f"{ob.get('execution')}) / LAMMPS {mega(lb['link_steps_per_s'])} ({lb['threads']} thr) = "
                   f"{ratio:.2f}x", flush=True)
     return rows, {"peers": ratios}, []
 

@@ -1,0 +1,7 @@
+"""``python -m tcement.bench``: the same as ``tcement bench``."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
