@@ -174,7 +174,7 @@ def contact_sheet(df, spec, out) -> Path | None:
     out = Path(out)
     path = out / "contact_sheet.png"
     cells = list(df["cell"])
-    if not cells or not any((out / "cells" / c).glob("still_*.png") for c in cells):
+    if not any(next((out / "cells" / c).glob("still_*.png"), None) for c in cells):
         return None
     keys = [a.key for a in spec.axes] or spec.keys
     layout = {}
