@@ -1,14 +1,15 @@
 # tcement: the two commands of the README (`make demo`, `make test`) do every set-up step on a
 # fresh Debian machine: the virtual environment, the package, Mesa's Vulkan (lavapipe) for
 # offscreen rendering when no Vulkan loader is present, and a virtual X server (xvfb, xauth,
-# xdotool) so the tests run `tcement view`'s window for real on a machine without a display.
+# xdotool) so the tests run `tcement view`'s window for real on a machine without a display, and the
+# openssl command (the README's TLS cluster recipe, which a test runs).
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.tcement-installed
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test bench vulkan display venv clean
+.PHONY: demo test bench vulkan display openssl venv clean
 
 venv: $(STAMP)
 
@@ -43,13 +44,24 @@ display:
 	  || echo "display: could not install xvfb/xauth/xdotool; the viewer tests will be skipped"; \
 	fi
 
+# The openssl command: the README's cluster recipe makes certificates with it, and its test runs that
+# recipe. Debian has it with ca-certificates; minimal images may not.
+openssl:
+	@if command -v openssl >/dev/null 2>&1; then \
+	  echo "openssl: present"; \
+	else \
+	  echo "openssl: installing openssl"; \
+	  ( $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq openssl >/dev/null ) \
+	  || echo "openssl: could not install it; the test of the README's TLS recipe will fail"; \
+	fi
+
 # Renders the paper's medium-cement column (fig. 7) to renders/column_breaks_in_three/:
 # frames/, column_breaks_in_three.mp4, metrics.csv, summary.json, breaks.csv, plots/. --force:
 # the demo re-renders its own folder on every call.
 demo: $(STAMP) vulkan
 	$(VENV)/bin/tcement run configs/column_breaks_in_three.yaml --force
 
-test: $(STAMP) vulkan display
+test: $(STAMP) vulkan display openssl
 	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -n 2 --dist loadfile
 
 bench: $(STAMP)

@@ -186,7 +186,7 @@ def test_a_cell_is_bit_identical_to_tcement_run_with_the_same_set_values(tiny, t
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tiny, tmp_path, monkeypatch, capsys, args, needle):
     monkeypatch.chdir(tmp_path)
     monkeypatch.delenv("DASK_SCHEDULER_ADDRESS", raising=False)
-    monkeypatch.setattr("tcement.sweep.engine.CONNECT_TIMEOUT_S", 2.0)
+    monkeypatch.setattr("tcement.sweep.cluster.CONNECT_TIMEOUT_S", 2.0)
     before = sorted(p.name for p in tmp_path.iterdir())
     rc = main(["sweep", str(tiny), *args])
     err = capsys.readouterr().err

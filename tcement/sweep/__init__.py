@@ -4,8 +4,10 @@
 "environment.pendulum.bob_mass": "1:10:4:log"})`` runs every cell (a ``tcement run`` of the
 config with those ``--set`` values) on a local Dask cluster, writes ``renders/sweeps/<name>/``
 and returns the results as a pandas DataFrame (the rows of results.csv). Modules: spec (cells
-from --vary / SWEEP.yaml), cells (one cell on a worker), engine (cluster, resume), results
-(the table), plots (phase.png, contact_sheet.png), command (the CLI).
+from --vary / SWEEP.yaml), cells (one cell on a worker), cluster (the local cluster on loopback,
+or a running scheduler), tls (certificates for a tls:// scheduler), certs (making them), engine
+(submitting, collecting, resuming), results (the table), plots (phase.png, contact_sheet.png),
+command (the CLI).
 
 This module is callable: ``tcement.sweep(...)`` is :func:`sweep`.
 """
@@ -16,6 +18,7 @@ import sys
 import types
 from pathlib import Path
 
+from .cluster import DEFAULT_DASHBOARD
 from .spec import CELL_CAP, SweepError  # noqa: F401
 
 __all__ = ["sweep", "SweepError", "CELL_CAP"]
@@ -31,13 +34,16 @@ def _axis(key, v):
 
 def sweep(config, vary=None, mode: str = "grid", client=None, out=None, *, set=(), seeds=None, samples=None,
           seed: int = 0, outputs=None, marks=None, name=None, workers=None, scheduler=None, cell_timeout=None,
-          retry_failed: bool = False, confirm: bool = False, progress: bool | None = False, log=None):
+          retry_failed: bool = False, confirm: bool = False, progress: bool | None = False, log=None,
+          security=None, dashboard=DEFAULT_DASHBOARD):
     """Run a sweep and return its results (``pandas.DataFrame``, the same as results.csv).
 
     config: a config path, or a SWEEP.yaml (then ``vary`` may be omitted). vary: {key: list of
     values | {"min", "max", "num", "log"} | "LO:HI:N[:log]" | "V1,V2"}. mode: grid | zip |
     random (``samples`` points drawn with ``seed``). client: a ``distributed.Client`` to use
-    (default: a LocalCluster of ``workers`` single-threaded processes, or ``scheduler``). out:
+    (default: a LocalCluster on loopback of ``workers`` single-threaded processes, its dashboard
+    on ``dashboard``, None for none; or ``scheduler``, "tls://HOST:PORT", with ``security``, a
+    ``distributed.Security`` holding this client's certificate, else Dask's config). out:
     the sweep folder (default ``renders/sweeps/<name>/``). set: fixed ``key=value`` overrides of
     every cell. cell_timeout: seconds per cell. confirm: allow more than CELL_CAP cells. Raises
     SweepError / ConfigError (one line) before anything is written."""
@@ -68,7 +74,7 @@ def sweep(config, vary=None, mode: str = "grid", client=None, out=None, *, set=(
             kw[k] = v
     spec = build_spec(confirm=confirm, **kw)
     return run_sweep(spec, out=out, client=client, workers=workers, scheduler=scheduler, cell_timeout=cell_timeout,
-                     retry_failed=retry_failed, progress=progress, log=log,
+                     retry_failed=retry_failed, progress=progress, log=log, security=security, dashboard=dashboard,
                      resume_hint="call tcement.sweep again with the same arguments")
 
 

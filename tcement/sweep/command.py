@@ -20,7 +20,8 @@ def add_parser(sub, add_set) -> None:
         "sweep", help="run a config over many parameter values on Dask (phase diagram, contact sheet)",
         description="Run CONFIG once per cell: the Cartesian product of the --vary lists (or --zip, or --samples "
                     "random points), or the cells of a SWEEP.yaml. Cells run in parallel on a local Dask cluster "
-                    "(one single-threaded worker per core) or on --scheduler. Writes cells/<id>/, results.csv, "
+                    "(one single-threaded worker per core, listening on 127.0.0.1 only) or on --scheduler "
+                    "(tls:// with --tls-ca-file, --tls-cert, --tls-key). Writes cells/<id>/, results.csv, "
                     "results.parquet, sweep.resolved.yaml, phase.png and contact_sheet.png into "
                     "renders/sweeps/<name>/ or --out DIR; running the same sweep again resumes it.")
     s.add_argument("config", metavar="CONFIG", help="a YAML config, or a SWEEP.yaml (base:, vary:, mode:, ...)")
@@ -31,8 +32,20 @@ def add_parser(sub, add_set) -> None:
     s.add_argument("--samples", type=int, metavar="N", help="N random points in the ranges (and lists)")
     s.add_argument("--seed", type=int, default=None, metavar="S", help="seed of --samples (default 0)")
     s.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per core)")
-    s.add_argument("--scheduler", metavar="tcp://HOST:8786", help="use this Dask scheduler (default: "
-                                                                   "$DASK_SCHEDULER_ADDRESS, else a local cluster)")
+    s.add_argument("--scheduler", metavar="tls://HOST:8786", help="use this running Dask scheduler (default: "
+                                                                   "$DASK_SCHEDULER_ADDRESS, else a local cluster "
+                                                                   "listening on 127.0.0.1 only)")
+    s.add_argument("--tls-ca-file", metavar="CA", help="with a tls:// --scheduler: the cluster's CA certificate "
+                                                       "(PEM), which signed the scheduler's certificate")
+    s.add_argument("--tls-cert", metavar="CERT", help="with a tls:// --scheduler: this client's certificate (PEM), "
+                                                      "signed by the same CA")
+    s.add_argument("--tls-key", metavar="KEY", help="with a tls:// --scheduler: the private key of --tls-cert (PEM, "
+                                                    "unencrypted)")
+    dash = s.add_mutually_exclusive_group()
+    dash.add_argument("--dashboard", metavar="ADDRESS", help="local cluster: where its Dask dashboard listens "
+                                                             "(default 127.0.0.1:8787; PORT or :PORT stay on "
+                                                             "127.0.0.1, 0 any free port)")
+    dash.add_argument("--no-dashboard", action="store_true", help="local cluster: no dashboard")
     s.add_argument("--cell-timeout", type=float, metavar="S", help="stop a cell after S seconds (status timeout)")
     s.add_argument("--retry-failed", action="store_true", help="rerun the cells that failed, timed out or were lost")
     s.add_argument("--out", metavar="DIR", help="sweep folder (default renders/sweeps/<name>/)")
@@ -42,6 +55,7 @@ def add_parser(sub, add_set) -> None:
 
 def cmd_sweep(ns) -> int:
     from . import _is_sweep_file
+    from .cluster import DEFAULT_DASHBOARD
     from .engine import run_sweep
     from .spec import SweepError, build_spec, load_sweep_file, parse_vary
 
@@ -67,6 +81,8 @@ def cmd_sweep(ns) -> int:
     spec = build_spec(confirm=ns.yes, **kw)
     hint = "run `" + " ".join(["tcement", *map(shlex.quote, sys.argv[1:])]) + "` again" if sys.argv[1:2] == ["sweep"] \
         else "run the same command again"
+    dashboard = None if ns.no_dashboard else (DEFAULT_DASHBOARD if ns.dashboard is None else ns.dashboard)
     df = run_sweep(spec, out=ns.out, workers=ns.workers, scheduler=ns.scheduler, cell_timeout=ns.cell_timeout,
-                   retry_failed=ns.retry_failed, progress=False if ns.quiet else None, resume_hint=hint)
+                   retry_failed=ns.retry_failed, progress=False if ns.quiet else None, resume_hint=hint,
+                   dashboard=dashboard, tls=(ns.tls_ca_file, ns.tls_cert, ns.tls_key), cli=True)
     return 0 if len(df) and (df["status"] == "ok").all() else 1

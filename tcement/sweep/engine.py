@@ -1,8 +1,8 @@
 """Running a sweep on Dask distributed: the cluster, submitting cells, collecting them, resuming.
 
-By default a ``LocalCluster`` with one single-threaded worker process per core (Taichi runs on one
-thread in each cell: ``simulation.threads=1``). ``scheduler="tcp://HOST:8786"`` (or the
-``DASK_SCHEDULER_ADDRESS`` environment variable) uses a running cluster instead. The client is
+By default a ``LocalCluster`` on loopback with one single-threaded worker process per core (Taichi
+runs on one thread in each cell: ``simulation.threads=1``). ``scheduler="tls://HOST:8786"`` (or
+the ``DASK_SCHEDULER_ADDRESS`` environment variable) uses a running cluster instead (cluster.py). The client is
 the only writer of the sweep folder: a cell's files come back from its worker and are written
 under a temporary name, then renamed to ``cells/<id>/``, with its row in ``cells/<id>.json``.
 
@@ -16,22 +16,18 @@ the cell is recorded as ``lost``.
 from __future__ import annotations
 
 import json
-import logging
 import os
 import shutil
 import sys
 import time
-import warnings
 from pathlib import Path
 
 import yaml
 
+from .cluster import DEFAULT_DASHBOARD, dashboard_address, dashboard_text, n_workers, open_client
 from .spec import SweepError, SweepSpec
 
-__all__ = ["open_client", "run_sweep", "SweepInterrupted", "default_out", "CONNECT_TIMEOUT_S"]
-
-#: How long to wait for a scheduler given by address before calling it unreachable (s).
-CONNECT_TIMEOUT_S = 10.0
+__all__ = ["run_sweep", "SweepInterrupted", "default_out"]
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -40,59 +36,6 @@ class SweepInterrupted(KeyboardInterrupt):
 
 def default_out(spec: SweepSpec) -> Path:
     return Path("renders") / "sweeps" / spec.name
-
-
-def _cores() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:
-        return max(1, os.cpu_count() or 1)
-
-
-def open_client(workers: int | None = None, scheduler: str | None = None):
-    """(client, cluster or None). ``scheduler`` (or DASK_SCHEDULER_ADDRESS): connect to it;
-    otherwise start a LocalCluster of ``workers`` single-threaded processes (default: one per
-    core). Raises SweepError when the scheduler cannot be reached."""
-    from distributed import Client, LocalCluster
-
-    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-    if address:
-        if workers is not None:
-            raise SweepError("--workers starts a local cluster; it cannot be given with --scheduler "
-                             "(start workers on the cluster with `dask worker ADDRESS --nthreads 1`)")
-        try:
-            client = Client(address, timeout=CONNECT_TIMEOUT_S)
-        except Exception as e:  # OSError, TimeoutError, ValueError for a bad address
-            why = " ".join(str(e).split())[:200] or type(e).__name__
-            raise SweepError(f"--scheduler {address}: cannot reach the Dask scheduler ({why})") from None
-        return client, None
-    n = _cores() if workers is None else int(workers)
-    if n < 1:
-        raise SweepError(f"--workers must be >= 1, got {workers}")
-    env = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    with warnings.catch_warnings():  # "port 8787 is in use, using another": the address is printed anyway
-        warnings.simplefilter("ignore")
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":8787",
-                               silence_logs=logging.ERROR, env=env)
-    return Client(cluster), cluster
-
-
-def _n_workers(client) -> int:
-    try:
-        return len(client.scheduler_info(n_workers=-1)["workers"])
-    except TypeError:  # older distributed: no n_workers argument
-        return len(client.scheduler_info()["workers"])
-
-
-def _dashboard(client) -> str:
-    try:
-        import bokeh  # noqa: F401
-    except ImportError:
-        return "off (pip install bokeh to see it)"
-    try:
-        return client.dashboard_link
-    except Exception:
-        return "unknown"
 
 
 # --------------------------------------------------------------------------- the sweep folder
@@ -167,10 +110,12 @@ def _lost_row(cell, err: BaseException) -> dict:
 # --------------------------------------------------------------------------- running
 def run_sweep(spec: SweepSpec, out=None, client=None, workers: int | None = None, scheduler: str | None = None,
               cell_timeout: float | None = None, retry_failed: bool = False, progress: bool | None = None,
-              log=None, resume_hint: str | None = None):
+              log=None, resume_hint: str | None = None, security=None, dashboard=DEFAULT_DASHBOARD, tls=None,
+              cli: bool = False):
     """Run the cells of ``spec`` not already done in ``out`` and write the sweep's outputs.
     Returns the results DataFrame (the rows of results.csv). Raises SweepError before anything is
-    written; SweepInterrupted on Ctrl-C (finished cells stay)."""
+    written; SweepInterrupted on Ctrl-C (finished cells stay). ``security``, ``dashboard`` and
+    ``tls`` (the CLI's certificate options) are those of :func:`cluster.open_client`."""
     from . import plots, results
     from .cells import run_cell
 
@@ -184,8 +129,13 @@ def run_sweep(spec: SweepSpec, out=None, client=None, workers: int | None = None
     _check_out(out, spec)
     owned = client is None
     cluster = None
+    if not owned and (scheduler or workers is not None or security is not None or tls is not None
+                      or dashboard != DEFAULT_DASHBOARD):
+        raise SweepError("client= is a running cluster's client: scheduler=, workers=, security= and dashboard= "
+                         "choose the cluster when no client is given, so they cannot go with it")
     if owned:
-        client, cluster = open_client(workers, scheduler)
+        client, cluster = open_client(workers, scheduler, security=security, dashboard=dashboard, tls=tls, log=log,
+                                      cli=cli)
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "cells").mkdir(exist_ok=True)
@@ -196,9 +146,10 @@ def run_sweep(spec: SweepSpec, out=None, client=None, workers: int | None = None
         recs = _load_records(out, spec)
         todo = [c for c in spec.cells
                 if c.id not in recs or (retry_failed and recs[c.id].get("status") != "ok")]
-        n_workers = _n_workers(client)
         log(f"sweep {spec.name}: {len(spec.cells)} cells, {len(spec.cells) - len(todo)} done before, "
-            f"{len(todo)} to run on {n_workers} workers; dashboard: {_dashboard(client)}; outputs in {out}")
+            f"{len(todo)} to run on {n_workers(client)} workers (scheduler {_scheduler_address(client)}); "
+            f"dashboard: {dashboard_text(client, off=cluster is not None and dashboard_address(dashboard) is None)}; "
+            f"outputs in {out}")
         _run_cells(client, spec, todo, out, recs, cell_timeout, progress, run_cell, log)
     except KeyboardInterrupt:
         done = sum(1 for c in spec.cells if c.id in recs)
@@ -214,6 +165,13 @@ def run_sweep(spec: SweepSpec, out=None, client=None, workers: int | None = None
                 if cluster is not None:
                     cluster.close()
     return _finish(out, spec, recs, results, plots, log, t0)
+
+
+def _scheduler_address(client) -> str:
+    try:
+        return str(client.scheduler.address)
+    except Exception:
+        return "unknown"
 
 
 def _run_cells(client, spec, todo, out, recs, cell_timeout, progress, run_cell, log) -> None:
