@@ -284,16 +284,21 @@ def test_a_plain_tcp_scheduler_off_this_machine_gets_a_warning_line(tmp_path, sw
     assert lines[1].startswith("tcement: error: --scheduler tcp://192.0.2.1:8786: cannot reach"), lines
 
 
-def test_dashboard_addresses_stay_on_loopback_and_no_dashboard_serves_nothing():
+def test_no_dashboard_serves_nothing_and_a_local_cluster_can_use_tls(tls_cluster, sweep_dir, monkeypatch):
     assert dashboard_address("8787") == "127.0.0.1:8787"
     assert dashboard_address(":9000") == "127.0.0.1:9000"
     assert dashboard_address("0") == "127.0.0.1:0"
     assert dashboard_address("0.0.0.0:8787") == "0.0.0.0:8787"
     assert dashboard_address("[::1]:0") == "[::1]:0"
     assert dashboard_address(None) is None and dashboard_address(False) is None
+    from distributed import Security
+
+    with pytest.raises(tcement.sweep.SweepError, match="scheduler's and workers' certificates"):
+        open_client(workers=1, security=tls_cluster.security)  # a client's certificate only
     # --no-dashboard: Dask's scheduler still opens its HTTP server; it takes a free port on loopback
-    # and serves no page at all (not the dashboard, not /info with the workers' logs)
-    client, cluster = open_client(workers=1, dashboard=None)
+    # and serves no page at all (not the dashboard, not /info with the workers' logs).
+    # security=Security.temporary(): the local cluster speaks TLS, and lets in no client without its certificate
+    client, cluster = open_client(workers=1, dashboard=None, security=Security.temporary())
     try:
         http = cluster.scheduler.http_server
         assert is_loopback_host(http.address) and http.port != 8787, (http.address, http.port)
@@ -302,6 +307,16 @@ def test_dashboard_addresses_stay_on_loopback_and_no_dashboard_serves_nothing():
                 urllib.request.urlopen(f"http://127.0.0.1:{http.port}{path}", timeout=30)
             assert e.value.code == 404, path
         assert dashboard_text(client, off=True) == "off"
+        address = cluster.scheduler_address
+        assert address.startswith("tls://127.0.0.1:"), address
+        assert list(client.scheduler_info()["workers"])[0].startswith("tls://127.0.0.1:")
+        assert client.submit(sum, [40, 2]).result(timeout=120) == 42
+        monkeypatch.chdir(sweep_dir)
+        with pytest.raises(tcement.sweep.SweepError, match="does not sign the certificate of the scheduler"):
+            tcement.sweep("s.yaml", scheduler=address, out=sweep_dir / "never",
+                          security=Security(tls_ca_file=str(tls_cluster.ca), tls_client_cert=str(tls_cluster.cert),
+                                            tls_client_key=str(tls_cluster.key), require_encryption=True))
+        assert not (sweep_dir / "never").exists()
     finally:
         client.close()
         cluster.close()

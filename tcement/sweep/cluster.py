@@ -79,7 +79,7 @@ def open_client(workers: int | None = None, scheduler: str | None = None, securi
     if tls_given:
         security = tls_options_security(*tls)
     if address:
-        label = "DASK_SCHEDULER_ADDRESS" if from_env else "--scheduler"
+        label = "DASK_SCHEDULER_ADDRESS" if from_env else ("--scheduler" if cli else "scheduler")
         return _connect(address, label, workers, security, dashboard, log, cli), None
     if tls_given:
         raise SweepError("--tls-ca-file, --tls-cert and --tls-key are the certificates for a tls:// --scheduler; "
