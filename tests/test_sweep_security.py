@@ -289,7 +289,10 @@ def test_no_dashboard_serves_nothing_and_a_local_cluster_can_use_tls(tls_cluster
     assert dashboard_address(":9000") == "127.0.0.1:9000"
     assert dashboard_address("0") == "127.0.0.1:0"
     assert dashboard_address("0.0.0.0:8787") == "0.0.0.0:8787"
-    assert dashboard_address("[::1]:0") == "[::1]:0"
+    assert dashboard_address("localhost:0") == "localhost:0"
+    for bad in ("[::1]:0", "x:y", "70000", ""):
+        with pytest.raises(tcement.sweep.SweepError, match="--dashboard"):
+            dashboard_address(bad)
     assert dashboard_address(None) is None and dashboard_address(False) is None
     from distributed import Security
 

@@ -50,13 +50,13 @@ def dashboard_address(value) -> str | None:
     host, sep, port = text.rpartition(":")
     if not sep:
         host, port = "", text
-    if host.startswith("[") and host.endswith("]"):
-        host = host[1:-1]
+    if ":" in host or host.startswith("["):
+        raise SweepError(f"--dashboard {value}: Dask's dashboard takes an IPv4 address or a host name, not IPv6; "
+                         f"use {LOOPBACK}:PORT")
     if not port.isdigit() or not 0 <= int(port) <= 65535:
         raise SweepError(f"--dashboard {value}: give PORT, :PORT (both on {LOOPBACK}) or HOST:PORT, with PORT a number "
                          "from 0 (any free port) to 65535")
-    host = host or LOOPBACK
-    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+    return f"{host or LOOPBACK}:{port}"
 
 
 def open_client(workers: int | None = None, scheduler: str | None = None, security=None,
@@ -143,6 +143,10 @@ def _local(workers, security, dashboard, log):
     if dash is not None:
         _, host, _ = scheme_host_port(dash)
         if not is_loopback_host(host):
+            try:
+                dash = f"{host}:{cluster.scheduler.http_server.port}"
+            except AttributeError:
+                pass
             log(f"tcement: warning: the dashboard listens on {dash}, reachable from the network (it shows the sweep's "
                 f"tasks and logs); --dashboard {LOOPBACK}:PORT keeps it on this machine")
     return client, cluster
