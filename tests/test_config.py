@@ -101,7 +101,7 @@ def test_overrides_are_yaml_scalars_and_flow_lists(tmp_path):
     ("scene:\n  blocks:\n    - atom: {type: cube, mass: -1}\n", [], [":3:", "scene.blocks[0].atom.mass", "-1",
                                                                            "greater than 0", "kg"]),
     ("scene:\n  blocks:\n    - atom: {type: dodecahedron}\n", [], ["scene.blocks[0].atom.type", "'cube'"]),
-    (MINIMAL, ["output.fps=-3"], ["output.fps", "-3", "[from --set]"]),
+    (MINIMAL, ["output.fps=-3"], ["yaml: --set output.fps=-3: ", "greater than 0"]),
     (MINIMAL, ["simulation.precision=f16"], ["simulation.precision", "'f32'", "'f64'"]),
     (MINIMAL + "cement:\n  peak_ratio: 1.2\n  break_ratio: 1.1\n", [], ["cement", "peak_ratio < break_ratio"]),
     ("scene: {}\n", [], ["scene", "empty"]),
@@ -201,3 +201,61 @@ def test_hex_wall_masses_sit_on_one_lattice():
     mesh = cfg.scene.walls[0].atom.mesh
     d, _ = cKDTree(x).query(x, k=2)
     assert d[:, 1].min() > 0.999 * mesh  # no two masses closer than one mesh length
+
+
+SECTIONS = MINIMAL + "simulation:\n  dt: 1.0e-4\n  duration: 0.2\n"
+
+
+def test_a_key_given_by_set_is_named_as_set_without_a_file_line(tmp_path):
+    """The typo is on the command line: no line of the file is named (the file's simulation
+    section is at line 4, its dt at line 5)."""
+    p = write(tmp_path, SECTIONS)
+    with pytest.raises(C.ConfigError) as e:
+        tc.load_config(p, ["simulation.durration=0.5"])
+    msg = str(e.value)
+    assert msg.startswith(f"{p}: --set simulation.durration=0.5: unknown key 'durration'"), msg
+    assert msg.endswith("did you mean 'duration'?"), msg
+    assert f"{p}:" + "4" not in msg and f"{p}:" + "5" not in msg
+    # a bad value by --set for a key the file also has: still the command line, not line 5
+    with pytest.raises(C.ConfigError) as e:
+        tc.load_config(p, ["simulation.dt=fast"])
+    assert str(e.value).startswith(f"{p}: --set simulation.dt=fast: expected a number"), str(e.value)
+    # a check made after loading (an unknown group) on a value from --set
+    cfg = tc.load_config(p, ["environment.foundations={groups: [nope]}"])
+    with pytest.raises(C.ConfigError) as e:
+        S.populate(cfg)
+    assert str(e.value).startswith(f"{p}: --set environment.foundations={{groups: [nope]}}: "
+                                   "environment.foundations.groups: unknown group 'nope'"), str(e.value)
+
+
+def test_unknown_keys_get_did_you_mean(tmp_path):
+    p = write(tmp_path, MINIMAL + "simulation:\n  durration: 0.5\n")
+    with pytest.raises(C.ConfigError) as e:
+        tc.load_config(p)
+    msg = str(e.value)
+    assert msg.startswith(f"{p}:5: simulation.durration: unknown key 'durration'; allowed keys: dt, "), msg
+    assert msg.endswith("; did you mean 'duration'?"), msg
+    p = write(tmp_path, MINIMAL + "simulation:\n  colour: red\n")
+    with pytest.raises(C.ConfigError) as e:
+        tc.load_config(p)
+    assert "did you mean" not in str(e.value)  # nothing close: no guess
+
+
+def test_a_key_inside_an_anchor_is_reported_at_the_anchor(tmp_path):
+    """cement.regions is checked before cement.ceiling, so the first error is the merged copy of
+    the typo: it is reported where the anchor writes it (line 5), not at the merge (line 7)."""
+    text = (MINIMAL + "cement:\n"
+            "  ceiling: &capital {stiffness: 20000, brake_ratio: 1.3}\n"
+            "  regions:\n"
+            "    - {groups: [block0], <<: *capital}\n")
+    p = write(tmp_path, text)
+    with pytest.raises(C.ConfigError) as e:
+        tc.load_config(p)
+    msg = str(e.value)
+    assert msg.startswith(f"{p}:5: cement.regions[0].brake_ratio: unknown key 'brake_ratio'"), msg
+    assert "did you mean 'break_ratio'?" in msg
+    # a key written in the merging mapping itself keeps its own line
+    assert C.key_lines(text)[("cement", "regions", 0, "groups", "<key>")] == 7
+    lines = C.key_lines(text + "    - <<: [*capital]\n      stiffness: 1\n")
+    assert lines[("cement", "regions", 1, "stiffness", "<key>")] == 9
+    assert lines[("cement", "regions", 1, "brake_ratio", "<key>")] == 5

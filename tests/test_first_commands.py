@@ -83,7 +83,7 @@ def test_an_unknown_value_lists_the_allowed_values_once(tmp_path):
     assert line.count("'cube'") == 2 and line.endswith("did you mean 'cube'?"), line  # the list, the hint
     rc, out, err = tcement("validate", bad, "--set", "scene.columns.0.atom.type=cube",
                            "--set", "simulation.precision=f16")
-    assert rc == 2 and err.count("'f32'") == 1 and err.count("'f64'") == 1 and "[from --set]" in err, err
+    assert rc == 2 and err.count("'f32'") == 1 and err.count("'f64'") == 1 and "--set simulation.precision=f16:" in err, err
 
 
 def test_bench_keeps_its_lines_on_stdout_and_taichi_off_it():

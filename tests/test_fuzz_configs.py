@@ -23,6 +23,7 @@ import io
 import itertools
 import math
 import os
+import re
 import signal
 import time
 import typing
@@ -590,8 +591,10 @@ def test_huge_scenes_and_runs_are_refused_at_once(files, cmd, text, sets, key):
     took = time.perf_counter() - t0
     line = check_outcome(argv, p, rc, out, err)
     assert line is not None, f"{argv}: accepted ({out.strip()})"
-    assert f": {key}:" in line, (key, line)
-    assert any(ch.isdigit() for ch in line.split(f": {key}:", 1)[1]), ("the limit is not stated", line)
+    # the key at fault: from the file (": key:") or from the command line ("--set key=value:")
+    at = re.search(rf"(: {re.escape(key)}|--set {re.escape(key)}=[^:]*):", line)
+    assert at, (key, line)
+    assert any(ch.isdigit() for ch in line[at.end():]), ("the limit is not stated", line)
     assert took < 5.0, (argv, took)
     assert not out_dir.exists() or not any(out_dir.iterdir()), "a refused run wrote outputs"
 

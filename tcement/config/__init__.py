@@ -75,9 +75,10 @@ def parse_override(text: str) -> tuple[list, Any]:
     return parts, value
 
 
-def apply_overrides(data: dict, overrides) -> tuple[dict, set]:
-    """Apply ``key.path=value`` strings to the raw config dict (in place). Returns (data, paths)."""
-    paths = set()
+def apply_overrides(data: dict, overrides) -> tuple[dict, dict]:
+    """Apply ``key.path=value`` strings to the raw config dict (in place). Returns (data, paths):
+    each key path set (``scene.blocks[0].position``) -> the ``--set`` text that set it."""
+    paths = {}
     for text in overrides or ():
         parts, value = parse_override(text)
         node = data
@@ -102,7 +103,7 @@ def apply_overrides(data: dict, overrides) -> tuple[dict, set]:
             if not isinstance(node, dict):
                 raise ConfigError(f"--set {_short(text)}: {_fmt_path(parts[:-1])} is not a mapping")
             node[last] = value
-        paths.add(_fmt_path(parts))
+        paths[_fmt_path(parts)] = text.strip()
     return data, paths
 
 
@@ -120,7 +121,7 @@ def parse_config(data, source: str = "<config>", lines: dict | None = None, over
         raise ConfigError(format_validation_error(e, source, lines or {}, opaths, data), path=source) from None
     cfg._source = source
     cfg._lines = lines or {}
-    cfg._overrides = set(opaths)
+    cfg._overrides = dict(opaths)
     check_limits(cfg)
     if cfg.name is None:
         stem = Path(source).stem if source and not source.startswith("<") else "scene"

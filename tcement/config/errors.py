@@ -8,7 +8,7 @@ import re
 
 from pydantic import BaseModel, ValidationError
 
-from .problems import _line_for, _short
+from .problems import _from_set, _line_for, _override_of, _short
 
 __all__ = ["format_validation_error"]
 
@@ -88,12 +88,24 @@ def _literal_values(loc) -> tuple | None:
 
 def _did_you_mean(loc, got) -> str:
     """``; did you mean 'cube'?`` for a string close to one allowed value of a Literal field."""
-    import difflib
-
     values = _literal_values(loc)
     if not values or not isinstance(got, str):
         return ""
-    close = difflib.get_close_matches(got, [str(v) for v in values], n=1, cutoff=0.75)
+    return _closest(got, [str(v) for v in values], 0.75)
+
+
+def _did_you_mean_key(loc) -> str:
+    """``; did you mean 'duration'?`` for an unknown key close to a key of its section."""
+    cls = _model_at(loc[:-1]) if loc else None
+    if cls is None or not isinstance(loc[-1], str):
+        return ""
+    return _closest(loc[-1], list(cls.model_fields), 0.6)
+
+
+def _closest(got: str, names: list, cutoff: float) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(got, names, n=1, cutoff=cutoff)
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
@@ -141,6 +153,9 @@ def format_validation_error(exc: ValidationError, source: str, lines: dict, over
         if msg.startswith("Value error, "):
             msg = msg[len("Value error, "):]
         line = _line_for(lines, loc, t == "extra_forbidden")
+        over = _override_of(path, overridden)
+        if over is not None:  # the value came from the command line, not from a line of the file
+            line = None
         if first_line is None:
             first_line = line
         if t == "extra_forbidden":
@@ -162,14 +177,17 @@ def format_validation_error(exc: ValidationError, source: str, lines: dict, over
             text += f"; {allowed}"
         if t == "literal_error":
             text += _did_you_mean(loc, e.get("input"))
-        if any(path == o or path.startswith((o + ".", o + "[")) or o.startswith((path + ".", path + "["))
-               for o in overridden):
-            text += " [from --set]"
-        msgs.append((line, text))
-    line, text = msgs[0]
+        elif t == "extra_forbidden":
+            text += _did_you_mean_key(loc)
+        if over is not None:
+            text = _from_set(text, path, over, overridden)
+        elif any(o.startswith((path + ".", path + "[")) for o in overridden):
+            text += " [from --set]"  # a check across keys of the file and of the command line
+        msgs.append((line, text, path))
+    line, text, _ = msgs[0]
     where = f"{source}:{line}" if line else source
     more = ""
     if len(msgs) > 1:
-        rest = ", ".join(t.split(":")[0] for _, t in msgs[1:4])
+        rest = ", ".join(p for _, _, p in msgs[1:4])
         more = f" (and {len(msgs) - 1} more: {rest}{', ...' if len(msgs) > 4 else ''})"
     return f"{where}: {text}{more}"

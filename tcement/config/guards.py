@@ -83,10 +83,32 @@ def _check_nesting(text: str) -> None:
             depth -= 1
 
 
+def _flat_entries(node, seen) -> list:
+    """The (key node, value node) pairs of a mapping as YAML's merge key ``<<`` makes them: its own
+    keys first, then those of the merged mappings (an alias to an anchor, or a list of them;
+    earlier ones win), so a merged key is found at its line inside the anchor."""
+    seen = seen | {id(node)}
+    own, merged = [], []
+    for k, v in node.value:
+        if isinstance(k, yaml.ScalarNode) and k.tag == "tag:yaml.org,2002:merge":
+            merged.extend(v.value if isinstance(v, yaml.SequenceNode) else [v])
+        else:
+            own.append((k, v))
+    names = {k.value for k, _ in own if isinstance(k, yaml.ScalarNode)}
+    for m in merged:
+        if isinstance(m, yaml.MappingNode) and id(m) not in seen:
+            for k, v in _flat_entries(m, seen):
+                if not (isinstance(k, yaml.ScalarNode) and k.value in names):
+                    own.append((k, v))
+                    names.add(k.value)
+    return own
+
+
 def key_lines(text: str) -> dict:
     """Map key paths (tuples of str / int) to 1-based YAML line numbers, from ``yaml.compose``.
 
-    ``path`` gives the line of the value; ``path + ("<key>",)`` the line of the key itself.
+    ``path`` gives the line of the value; ``path + ("<key>",)`` the line of the key itself. A key
+    that a merge (``<<: *anchor``) brings in has the line where the anchor's mapping writes it.
     """
     out: dict = {}
     try:
@@ -100,7 +122,7 @@ def key_lines(text: str) -> dict:
         seen = seen | {id(node)}
         out.setdefault(path, node.start_mark.line + 1)
         if isinstance(node, yaml.MappingNode):
-            for k, v in node.value:
+            for k, v in _flat_entries(node, frozenset()):
                 key = k.value if isinstance(k, yaml.ScalarNode) else str(k.value)
                 out.setdefault(path + (key, "<key>"), k.start_mark.line + 1)
                 walk(v, path + (key,), seen)

@@ -476,7 +476,7 @@ class Config(_Spec):
     # filled by load_config (not part of the schema)
     _source: Optional[str] = None
     _lines: dict = {}
-    _overrides: set = set()
+    _overrides: dict = {}  # key path -> the --set text that gave it
 
 
 # --------------------------------------------------------------------------- size limits
