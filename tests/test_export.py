@@ -130,6 +130,72 @@ def test_usd_points_option_and_a_frame_range(run_dir, traj, tmp_path):
     assert not [p for p in stage.Traverse() if p.GetName().startswith("atom_")]
 
 
+def expected_colours(atom_ids, frag):
+    """(A, 3) the documented colour of each atom at a frame: the palette entry of the lowest atom
+    id of its fragment (supports grey), computed here from frames/fragment alone."""
+    from tcement.render.colors import FIXED_COLOR, PALETTE
+
+    out = np.tile(FIXED_COLOR, (len(frag), 1))
+    for f in set(frag[frag >= 0].tolist()):
+        out[frag == f] = PALETTE[int(atom_ids[frag == f].min()) % len(PALETTE)]
+    return out
+
+
+def late_frame(traj):
+    """The last frame, where the column is in pieces whose lowest atom ids are not their
+    fragment numbers (so a colour by fragment number, or by another atom, would differ)."""
+    k = traj["frames/time"].shape[0] - 1
+    frag, ids = traj["frames/fragment"][k], traj["atoms/id"]
+    pieces = sorted(set(frag[frag >= 0].tolist()))
+    assert len(pieces) >= 3
+    lowest = [int(ids[frag == f].min()) for f in pieces]
+    highest = [int(ids[frag == f].max()) for f in pieces]
+    assert lowest != pieces and lowest != highest
+    return k
+
+
+def test_usd_mesh_colours_and_fragments_at_a_late_frame_follow_the_trajectory(run_dir, traj, tmp_path):
+    """Each atom's primvars:fragment is its column of frames/fragment, and its displayColor the
+    palette colour of its fragment's lowest atom id (as the renderer's fragment colouring)."""
+    from pxr import Usd, UsdGeom
+
+    k = late_frame(traj)
+    out = tmp_path / "late.usda"
+    rc, _, err = cli("export", run_dir, "--to", "usd", "--frames", f"{k - 1}:", "--out", out)
+    assert rc == 0, err
+    stage = Usd.Stage.Open(str(out))
+    ids, frag = traj["atoms/id"], traj["frames/fragment"][k]
+    want = expected_colours(ids, frag)
+    atoms = [p for p in stage.Traverse() if p.GetTypeName() == "Mesh" and p.GetName().startswith("atom_")]
+    assert len(atoms) == 7
+    for prim in atoms:
+        c = int(np.searchsorted(ids, int(prim.GetName()[5:])))
+        pv = UsdGeom.PrimvarsAPI(prim)
+        assert pv.GetPrimvar("fragment").Get(k) == frag[c]
+        got = np.array(pv.GetPrimvar("displayColor").Get(k), dtype=np.float64)
+        assert got.shape == (1, 3) and np.allclose(got[0], want[c], atol=1e-6), (prim.GetName(), got, want[c])
+
+
+def test_usd_points_fragment_and_colour_of_each_mass_at_a_late_frame(run_dir, traj, tmp_path):
+    """--points: each mass's fragment primvar is its atom's frames/fragment entry at the frame,
+    and its vertex colour that fragment's colour (lowest atom id)."""
+    from pxr import Usd, UsdGeom
+
+    k = late_frame(traj)
+    out = tmp_path / "late_points.usda"
+    rc, _, err = cli("export", run_dir, "--to", "usd", "--points", "--frames", f"{k - 1}:", "--out", out)
+    assert rc == 0, err
+    stage = Usd.Stage.Open(str(out))
+    pts = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/World/Atoms/masses"))
+    mass_id = np.array(pts.GetPrimvar("mass_id").Get())
+    ids, frag = traj["atoms/id"], traj["frames/fragment"][k]
+    col = np.searchsorted(ids, traj["masses/atom"][mass_id])
+    assert np.array_equal(np.array(pts.GetPrimvar("fragment").Get(k)), frag[col])
+    assert len(set(frag[col].tolist())) >= 3
+    got = np.array(pts.GetPrimvar("displayColor").Get(k), dtype=np.float64)
+    assert got.shape == (len(mass_id), 3) and np.allclose(got, expected_colours(ids, frag)[col], atol=1e-6)
+
+
 # ---------------------------------------------------------------------------------------- VTK
 def test_vtk_series_and_pvd_read_back(run_dir, traj, tmp_path):
     from vtkmodules.util.numpy_support import vtk_to_numpy

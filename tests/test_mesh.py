@@ -124,6 +124,33 @@ def test_every_atom_centre_is_inside_and_every_inside_cell_is_filled(shape):
     assert halfspace_inside(m, grid).sum() == vox.count
 
 
+@pytest.mark.parametrize("flip", [False, True])
+def test_tie_rules_on_the_faces_of_a_box(flip):
+    """Lattice points exactly on the faces of a box (and columns along its faces' diagonals):
+    a crossing at a point's height counts as below it, so the bottom face is inside and the top
+    face outside; a column on an edge belongs to the counter-clockwise triangle that owns it
+    (the edge going up or going left), so the faces x = hi and y = hi are inside, x = lo and
+    y = lo outside. Every point strictly inside is inside, whatever the faces' orientation."""
+    m = M.box((2.0, 2.0, 2.0))
+    m.apply_translation((0.5, -0.25, 0.75))  # faces at x -0.5, 1.5; y -1.25, 0.75; z -0.25, 1.75
+    faces = m.faces[:, ::-1] if flip else m.faces
+    g = np.arange(-2.0, 2.01, 0.25)  # steps of 1/4: every face and diagonal crossing is exact
+    ins = M.inside_lattice(m.vertices, faces, g, g, g)
+    X, Y, Z = np.meshgrid(g, g, g, indexing="ij")
+    between = lambda a, lo, hi: (a > lo) & (a < hi)  # noqa: E731
+    core = between(X, -0.5, 1.5) & between(Y, -1.25, 0.75)
+    assert np.all(ins[core & between(Z, -0.25, 1.75)])
+    assert np.all(ins[core & (Z == -0.25)]), "the bottom face must be inside"
+    assert not np.any(ins[core & (Z == 1.75)]), "the top face must be outside"
+    mid = between(Z, -0.25, 1.75)
+    assert np.all(ins[(X == 1.5) & between(Y, -1.25, 0.75) & mid]), "the face x = hi must be inside"
+    assert not np.any(ins[(X == -0.5) & mid]), "the face x = lo must be outside"
+    assert np.all(ins[(Y == 0.75) & between(X, -0.5, 1.5) & mid]), "the face y = hi must be inside"
+    assert not np.any(ins[(Y == -1.25) & mid]), "the face y = lo must be outside"
+    want = (X > -0.5) & (X <= 1.5) & (Y > -1.25) & (Y <= 0.75) & (Z >= -0.25) & (Z < 1.75)
+    assert np.array_equal(ins, want)
+
+
 def test_non_convex_mesh_matches_ray_casting_and_placement_moves_with_the_mesh():
     """A torus (the inside test against trimesh's own ray tests) placed rotated and moved: each
     atom's centre is the rotated, moved cell centre, so the atoms follow the mesh."""

@@ -222,3 +222,56 @@ def test_sweep_file_with_seeds_and_bad_sweep_files(tmp_path, tiny, client, capsy
     with pytest.raises(SweepError, match="holds no sweep"):
         tcement.sweep(tiny, vary={"cement.stiffness": [900]}, client=client, out=out)
     assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+def test_resume_rebuilds_a_done_cell_whose_folder_was_lost(tiny, tmp_path, client):
+    """cells/<id>.json says ok but cells/<id>/ is gone: the rerun counts the cell as not done and
+    runs it again, so its folder holds the same files (and the same bits) once more."""
+    import shutil
+
+    out = tmp_path / "sw"
+    kw = dict(vary={"cement.stiffness": [900]}, client=client, out=out, outputs=NO_STILL,
+              set="simulation.duration=0.02")
+    df = tcement.sweep(tiny, log=lambda m: None, **kw)
+    assert df["status"].tolist() == ["ok"], df[["status", "error"]]
+    cell = out / "cells" / df["cell"][0]
+    files = sorted(p.relative_to(cell) for p in cell.rglob("*"))
+    assert set(OUTPUT_NAMES) - {"trajectory.h5"} <= {str(f) for f in files}
+    final = np.load(cell / "state_final.npz")["positions"]
+    shutil.rmtree(cell)
+    assert cell.with_suffix(".json").is_file()  # its row still says done
+    msgs = []
+    df2 = tcement.sweep(tiny, log=msgs.append, **kw)
+    assert "0 done before, 1 to run" in msgs[0], msgs[0]
+    assert df2["status"].tolist() == ["ok"]
+    assert sorted(p.relative_to(cell) for p in cell.rglob("*")) == files
+    assert np.array_equal(np.load(cell / "state_final.npz")["positions"], final)
+
+
+def test_cell_ids_depend_on_the_outputs_and_a_rerun_with_other_outputs_is_refused(tiny, tmp_path, client):
+    """The id hashes the output choices too: ``still`` (never written into the cell's config)
+    and each other ``outputs:`` key give other ids. A sweep run again into its folder with other
+    outputs is refused in one line naming them, and the folder is left as it was."""
+    from tcement.sweep.spec import SweepError, build_spec, parse_vary
+
+    axes = [parse_vary("cement.stiffness=900")]
+    base = build_spec(tiny, axes, outputs={"still": False})
+    others = [{"still": True}, {"still": False, "video": True}, {"still": False, "frames": True},
+              {"still": False, "plots": True}, {"still": False, "resolution": [32, 24]}]
+    ids = [base.cells[0].id] + [build_spec(tiny, axes, outputs=o).cells[0].id for o in others]
+    assert len(set(ids)) == len(ids), ids
+    assert build_spec(tiny, axes, outputs={"still": False}).cells[0].id == ids[0]  # and only on them
+    # the config text of a cell does not say `still`: only the hash does
+    assert base.cells[0].config_text == build_spec(tiny, axes, outputs={"still": True}).cells[0].config_text
+    out = tmp_path / "sw"
+    df = tcement.sweep(tiny, vary={"cement.stiffness": [900]}, client=client, out=out, outputs={"still": False},
+                       set="simulation.duration=0.02", log=lambda m: None)
+    assert df["status"].tolist() == ["ok"]
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    with pytest.raises(SweepError) as e:
+        tcement.sweep(tiny, vary={"cement.stiffness": [900]}, client=client, out=out, outputs={"still": True},
+                      set="simulation.duration=0.02", log=lambda m: None)
+    msg = str(e.value)
+    assert "\n" not in msg and str(out) in msg and "still: False there, True here" in msg, msg
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    assert not any(p.name.startswith("still_") for p in out.rglob("*"))

@@ -160,13 +160,14 @@ def test_sigkill_leaves_a_readable_trajectory_and_resume_continues_it(tmp_path):
     assert s["resumed_from_frame"] == last_ck and s["trajectory"] == "trajectory.h5"
 
 
-def test_resume_refuses_a_missing_trajectory_in_one_line(tmp_path, monkeypatch):
-    """A run interrupted at frame 4 (Ctrl-C, checkpoint at frame 2) whose trajectory.h5 is then
-    lost: --resume cannot give the frames before the checkpoint and says so."""
+@pytest.fixture(scope="module")
+def interrupted(tmp_path_factory):
+    """A run interrupted at frame 4 (Ctrl-C, checkpoint at frame 2) with its trajectory.h5, which
+    then holds frames 0..3. Tests change a copy (:func:`copy_of`)."""
     from tcement.config import load_config
     from tcement.run import RunInterrupted, outcome, run
 
-    out = tmp_path / "r"
+    out = tmp_path_factory.mktemp("interrupted") / "r"
     cfg = load_config(MEDIUM, ["simulation.duration=0.2", "output.plots=false", "output.trajectory=true"])
     orig = outcome.Tracker.measure
 
@@ -175,14 +176,51 @@ def test_resume_refuses_a_missing_trajectory_in_one_line(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return orig(self, frame)
 
-    monkeypatch.setattr(outcome.Tracker, "measure", measure)
-    with pytest.raises(RunInterrupted):
-        run(cfg, out_dir=out, render=False, progress=False, log=lambda m: None, checkpoint_every=2)
-    monkeypatch.undo()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(outcome.Tracker, "measure", measure)
+        with pytest.raises(RunInterrupted):
+            run(cfg, out_dir=out, render=False, progress=False, log=lambda m: None, checkpoint_every=2)
+    return out
+
+
+def copy_of(run_dir: Path, tmp_path: Path) -> Path:
+    import shutil
+
+    return Path(shutil.copytree(run_dir, tmp_path / run_dir.name))
+
+
+def resume_error(out: Path) -> str:
+    """``tcement run --resume out`` must stop with exit code 2 and one error line; returns it."""
+    rc, _, err = cli("run", "--resume", out)
+    lines = [ln for ln in err.splitlines() if ln.startswith("tcement: error")]
+    assert rc == 2 and len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+def test_resume_refuses_a_missing_trajectory_in_one_line(interrupted, tmp_path):
+    """The trajectory.h5 of the interrupted run is lost: --resume cannot give the frames before
+    the checkpoint and says so."""
+    out = copy_of(interrupted, tmp_path)
     assert (out / "checkpoint" / "state.npz").is_file()
     with h5py.File(out / "trajectory.h5", "r") as f:  # closed cleanly on the interrupt
         assert int(f.attrs["n_frames"]) == 4 and not f.attrs["complete"]
     (out / "trajectory.h5").unlink()
-    rc, _, err = cli("run", "--resume", out)
-    lines = [ln for ln in err.splitlines() if ln.startswith("tcement: error")]
-    assert rc == 2 and len(lines) == 1 and "trajectory.h5" in lines[0] and "Traceback" not in err
+    assert "trajectory.h5" in resume_error(out)
+
+
+def test_resume_refuses_a_trajectory_shorter_than_the_checkpoint(interrupted, tmp_path):
+    """The checkpoint is frame 2, so --resume needs frames 0..2 of trajectory.h5. A file whose
+    datasets hold only 2 (even with n_frames still saying 4) is refused in one line naming the
+    file and what it holds, never grown with empty frames, and left as it was."""
+    out = copy_of(interrupted, tmp_path)
+    h5 = out / "trajectory.h5"
+    with h5py.File(h5, "r+") as f:
+        for k in ("time", "step", "positions", "velocities", "fragment"):
+            f["frames"][k].resize(2, axis=0)
+        assert int(f.attrs["n_frames"]) == 4
+    before = h5_items(h5)
+    line = resume_error(out)
+    assert str(h5) in line and "holds 2 frames" in line and "needs 3 frames" in line, line
+    after = h5_items(h5)
+    assert after.keys() == before.keys() and all(np.array_equal(after[k], before[k]) for k in before)
+    assert not (out / "summary.json").exists() and (out / "checkpoint" / "state.npz").is_file()

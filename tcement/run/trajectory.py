@@ -183,14 +183,16 @@ class TrajectoryWriter:
             raise TrajectoryError(f"{path}: cannot continue the trajectory of this run ({e}); start the run "
                                   "again with --force") from None
         try:
-            have = int(f.attrs.get("n_frames", -1))
+            g = f["frames"]
+            names = ("time", "step", "positions", "velocities", "fragment")
+            # frames on disk: n_frames, unless a dataset holds fewer (a file cut or copied short)
+            have = min(int(f.attrs.get("n_frames", -1)), *(g[nm].shape[0] for nm in names))
             n = int(sim.mass_count)
-            pos = f["frames/positions"]
+            pos = g["positions"]
             if f.attrs.get("format") != TRAJECTORY_FORMAT or pos.shape[1] != n or have < frames:
                 raise TrajectoryError(f"{path}: holds {have} frames of {pos.shape[1]} masses, the checkpoint "
                                       f"needs {frames} frames of {n}; start the run again with --force")
-            g = f["frames"]
-            for nm in ("time", "step", "positions", "velocities", "fragment"):
+            for nm in names:
                 g[nm].resize(frames, axis=0)
             f.attrs["n_frames"] = frames
             f.attrs["complete"] = False

@@ -54,8 +54,12 @@ def _check_out(out: Path, spec: SweepSpec) -> None:
     except Exception:
         raise SweepError(f"{prev}: unreadable; use another --out DIR") from None
     if old_hashes != sorted(c.hash for c in spec.cells):
-        raise SweepError(f"--out {out}: holds another sweep ({old.get('name')!r}, {len(old_hashes)} cells, other "
-                         "configs); use another --out DIR to keep both")
+        was, now = old.get("outputs") or {}, dict(spec.outputs)
+        diff = [f"{k}: {was.get(k)} there, {now.get(k)} here" for k in sorted(set(was) | set(now))
+                if was.get(k) != now.get(k)]
+        why = f"other outputs ({'; '.join(diff)})" if diff else "other configs"
+        raise SweepError(f"--out {out}: holds another sweep ({old.get('name')!r}, {len(old_hashes)} cells, {why}); "
+                         "use another --out DIR to keep both")
 
 
 def _write_text(path: Path, text: str) -> None:
