@@ -9,7 +9,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.tcement-installed
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test bench vulkan display openssl venv clean
+.PHONY: demo test bench mutants vulkan display openssl venv clean
 
 venv: $(STAMP)
 
@@ -66,6 +66,11 @@ test: $(STAMP) vulkan display openssl
 
 bench: $(STAMP)
 	$(PY) -m tcement.bench
+
+# Deliberate bugs applied one at a time to a copy of the tree, each run against the test that must
+# catch it (tests/mutants.py; not part of `make test`). MUTANTS="name ..." runs some of them.
+mutants: $(STAMP)
+	OPENBLAS_NUM_THREADS=1 $(PY) tests/mutants.py $(MUTANTS)
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -1,6 +1,8 @@
 """The execution choice (tcement.execution): measured at ``finalize`` when neither ``threads`` nor
 ``execution`` decides it, and kept in-process by scene shape, which includes the steps per launch."""
 
+import numpy as np
+
 import tcement as tc
 from tcement import execution
 
@@ -8,7 +10,8 @@ from tcement import execution
 def test_a_finalize_with_other_substeps_measures_the_choice_afresh(monkeypatch):
     """The cost of a step depends on ``substeps`` (steps fused in one launch), so a second finalize
     of the same scene with another ``substeps`` times the kernels again; one with the first
-    ``substeps`` again reuses the first choice without timing anything."""
+    ``substeps`` again reuses the first choice without timing anything. Timing leaves the state
+    as it was given (stepping then gives the bits of a scene never timed)."""
     monkeypatch.setattr(execution, "_CHOICES", {})  # nothing measured earlier in this process counts
     timed = []
     orig = execution._time_per_step
@@ -31,3 +34,12 @@ def test_a_finalize_with_other_substeps_measures_the_choice_afresh(monkeypatch):
     assert counts[2] == counts[1], timed  # the same shape and substeps: the first measurement
     assert third["mode"] == first["mode"] and "earlier in this process" in third["reason"], third
     assert third["serial_us_per_step"] == first["serial_us_per_step"]
+    # the measurement leaves the state as given: the same bits as a scene never measured
+    ref = b.finalize(dt=1e-4, substeps=3, execution="serial")
+    assert ref.execution["reason"] == "requested" and len(timed) == counts[2]
+    for sim in (sims[0], sims[1], ref):
+        assert sim.steps == 0
+        sim.step(60)
+    for sim in sims[:2]:
+        assert np.array_equal(sim.positions(), ref.positions())
+        assert np.array_equal(sim.previous_positions(), ref.previous_positions())
