@@ -168,7 +168,8 @@ def _pytest(tree: Path, m: Mutant, timeout: float) -> tuple:
         return None, time.perf_counter() - t0, ""
     lines = [ln.strip() for ln in (p.stdout + p.stderr).splitlines() if ln.strip()]
     # what failed: pytest's first "E ..." line (the assertion) and its short summary line
-    said = [" ".join(ln.split()) for ln in lines if ln.startswith("E ")][:1] + [ln for ln in lines if ln.startswith("FAILED")][:1]
+    said = ([" ".join(ln.split()) for ln in lines if ln.startswith("E ")][:1]
+            + [ln for ln in lines if ln.startswith("FAILED")][:1])
     return p.returncode, time.perf_counter() - t0, " | ".join(said or lines[-2:])[:400]
 
 
