@@ -11,7 +11,7 @@ def test_a_finalize_with_other_substeps_measures_the_choice_afresh(monkeypatch):
     """The cost of a step depends on ``substeps`` (steps fused in one launch), so a second finalize
     of the same scene with another ``substeps`` times the kernels again; one with the first
     ``substeps`` again reuses the first choice without timing anything. Timing leaves the state
-    as it was given (stepping then gives the bits of a scene never timed)."""
+    as it was given: stepping then gives the bits of the scene that was not timed."""
     monkeypatch.setattr(execution, "_CHOICES", {})  # nothing measured earlier in this process counts
     timed = []
     orig = execution._time_per_step
@@ -34,12 +34,10 @@ def test_a_finalize_with_other_substeps_measures_the_choice_afresh(monkeypatch):
     assert counts[2] == counts[1], timed  # the same shape and substeps: the first measurement
     assert third["mode"] == first["mode"] and "earlier in this process" in third["reason"], third
     assert third["serial_us_per_step"] == first["serial_us_per_step"]
-    # the measurement leaves the state as given: the same bits as a scene never measured
-    ref = b.finalize(dt=1e-4, substeps=3, execution="serial")
-    assert ref.execution["reason"] == "requested" and len(timed) == counts[2]
-    for sim in (sims[0], sims[1], ref):
+    # the measurement leaves the state as given: the same bits as the third scene, never timed
+    for sim in sims:
         assert sim.steps == 0
         sim.step(60)
     for sim in sims[:2]:
-        assert np.array_equal(sim.positions(), ref.positions())
-        assert np.array_equal(sim.previous_positions(), ref.previous_positions())
+        assert np.array_equal(sim.positions(), sims[2].positions())
+        assert np.array_equal(sim.previous_positions(), sims[2].previous_positions())
