@@ -83,6 +83,12 @@ class SceneBuilder:
         self._radius: dict[int, float] = {}  # mass id -> contact radius (m), overrides the default
         self.pendulum = None  # (pivot, bob) mass ids
 
+    def copy(self) -> "SceneBuilder":
+        """An independent copy of everything collected so far (masses, links, atoms, environment)."""
+        import copy
+
+        return copy.deepcopy(self)
+
     # ------------------------------------------------------------------ masses
     @property
     def mass_count(self) -> int:

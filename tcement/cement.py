@@ -14,21 +14,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from . import links as L
-
-
-def pairs_within(positions: np.ndarray, distance: float) -> np.ndarray:
-    """All pairs (i < j) of points closer than or at ``distance`` (m), sorted, int64 (P, 2)."""
-    if len(positions) < 2:
-        return np.zeros((0, 2), np.int64)
-    p = cKDTree(positions).query_pairs(float(distance), output_type="ndarray").astype(np.int64)
-    if p.size == 0:
-        return np.zeros((0, 2), np.int64)
-    p.sort(axis=1)
-    order = np.lexsort((p[:, 1], p[:, 0]))
-    return p[order]
+from .neighbours import pairs_within  # noqa: F401  (tcement.cement.pairs_within: the contacts use it too)
 
 
 @dataclass(frozen=True)

@@ -226,6 +226,9 @@ def _taichi_messages(verbose: bool, simulates: bool) -> None:
 
 
 def main(argv=None) -> int:
+    # numpy's BLAS works only on the scenes' small matrices (an atom's prestress, a rigid fit):
+    # its worker threads would only start, spin and fight the simulation for the cores
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
     first = next((i for i, a in enumerate(argv) if a not in ("-v", "--verbose")), len(argv))

@@ -5,6 +5,10 @@ and total energy, J, against simulated time, s) and ``out_dir/plots/fracture.png
 cement links and fragments against time). The table has columns ``t``, ``kinetic``,
 ``potential``, ``broken_links``, ``fragments`` (``total`` optional: kinetic + potential);
 it is a list of dicts or the path of a CSV file with a header row.
+
+Each figure is drawn once, when it is saved: fixed margins instead of ``tight_layout`` (which
+draws the whole figure once more to measure its labels) and legends in a row above the axes
+instead of ``loc="best"`` (which tries every corner against the data).
 """
 
 from __future__ import annotations
@@ -16,6 +20,11 @@ from pathlib import Path
 import numpy as np
 
 REQUIRED = ("t", "kinetic", "potential", "broken_links", "fragments")
+#: Figure size (inches) and the fixed margins (fractions of the figure) of both plots.
+FIGSIZE = (8, 4.5)
+MARGINS = dict(left=0.1, right=0.9, bottom=0.12, top=0.9)
+#: A legend in one row just above the axes, left; the title goes to the right of it.
+LEGEND = dict(loc="lower left", bbox_to_anchor=(0.0, 1.0), borderaxespad=0.2, frameon=False)
 
 
 def _load(rows_or_csv) -> list[dict]:
@@ -83,20 +92,21 @@ def plot_metrics(rows_or_csv_path, out_dir, title: str | None = None) -> dict:
     out = Path(out_dir) / "plots"
     suffix = f" - {title}" if title else ""
 
-    fig = Figure(figsize=(8, 4.5))
+    fig = Figure(figsize=FIGSIZE)
+    fig.subplots_adjust(**MARGINS)
     ax = fig.add_subplot(1, 1, 1)
     ax.plot(t, c["kinetic"], label="kinetic", color="#d95f02", lw=1.4)
     ax.plot(t, c["potential"], label="potential", color="#1b9e77", lw=1.4)
     ax.plot(t, c["total"], label="total", color="#333333", lw=1.8, ls="--")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("energy (J)")
-    ax.set_title("Energies" + suffix)
+    ax.set_title("Energies" + suffix, loc="right")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", frameon=False)
-    fig.tight_layout()
+    ax.legend(ncol=3, **LEGEND)
     energy = _save(fig, out / "energy.png")
 
-    fig = Figure(figsize=(8, 4.5))
+    fig = Figure(figsize=FIGSIZE)
+    fig.subplots_adjust(**MARGINS)
     ax = fig.add_subplot(1, 1, 1)
     ax.step(t, c["broken_links"], where="post", color="#c0392b", lw=1.6, label="broken cement links")
     ax.set_xlabel("time (s)")
@@ -110,8 +120,7 @@ def plot_metrics(rows_or_csv_path, out_dir, title: str | None = None) -> dict:
     ax2.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax2.set_ylim(bottom=0, top=max(1.0, float(np.nanmax(c["fragments"]))) * 1.15 + 0.5)
     lines = ax.get_lines() + ax2.get_lines()
-    ax.legend(lines, [ln.get_label() for ln in lines], loc="upper left", frameon=False)
-    ax.set_title("Fracture" + suffix)
-    fig.tight_layout()
+    ax.legend(lines, [ln.get_label() for ln in lines], ncol=2, **LEGEND)
+    ax.set_title("Fracture" + suffix, loc="right")
     fracture = _save(fig, out / "fracture.png")
     return {"energy": energy, "fracture": fracture}

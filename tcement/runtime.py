@@ -9,12 +9,37 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import time
 
 import taichi as ti
 
 _ARCHS = {"cpu": "cpu", "vulkan": "vulkan", "cuda": "cuda", "gpu": "gpu"}
 _current: tuple | None = None
 _generation = 0
+
+
+#: Taichi's offline cache (compiled kernels on disk) is guarded by a lock file that a process
+#: holds for well under a second while it reads or writes the cache index. A lock older than this
+#: (s) was left by a process killed in between, and makes every later process on the machine
+#: compile all its kernels again (Taichi cannot read the cache and says so on each start).
+STALE_CACHE_LOCK_S = 60.0
+
+
+def clear_stale_cache_lock(cache_dir: str | None = None) -> bool:
+    """Remove the lock of Taichi's offline cache in ``cache_dir`` (default: Taichi's own) when
+    it is older than STALE_CACHE_LOCK_S. Returns whether one was removed."""
+    if cache_dir is None:
+        from taichi.lang import impl
+
+        cache_dir = impl.default_cfg().offline_cache_file_path
+    lock = os.path.join(cache_dir, "ticache.lock")
+    try:
+        if time.time() - os.stat(lock).st_mtime <= STALE_CACHE_LOCK_S:
+            return False
+        os.unlink(lock)
+    except OSError:  # no lock (the usual case), or another process removed it first
+        return False
+    return True
 
 
 def generation() -> int:
@@ -44,6 +69,7 @@ def ensure(arch: str = "cpu", threads: int | None = None, debug: bool = False) -
     # kernels and measured no faster here (bench core, 2 threads); opt back in with
     # TCEMENT_TI_ADVANCED_OPT=1.
     kwargs["advanced_optimization"] = os.environ.get("TCEMENT_TI_ADVANCED_OPT", "") == "1"
+    clear_stale_cache_lock()
     with contextlib.redirect_stdout(sys.stderr):  # its "Starting on arch" line; stdout is the caller's
         ti.init(**kwargs)
     got = ti.lang.impl.current_cfg().arch

@@ -140,16 +140,14 @@ def _check_coincident(cfg, b, info):
     """Refuse two masses at the same place: two atoms placed on top of each other (a duplicated
     block or column), or an atom whose mesh is lost in the rounding of its position. Either
     would give links and cement of zero rest length."""
-    from scipy.spatial import cKDTree
+    from .neighbours import pairs_within
 
     x = b.positions()
-    if len(x) < 2:
-        return
-    pairs = cKDTree(x).query_pairs(1e-6 * info.mesh, output_type="ndarray")
+    pairs = pairs_within(x, 1e-6 * info.mesh)
     if not len(pairs):
         return
     ids = b.atom_ids()
-    i, j = (int(v) for v in pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))][0])
+    i, j = (int(v) for v in pairs[0])
     a, c = sorted((int(ids[i]), int(ids[j])))
     where = [round(float(v), 6) for v in x[i]]
     ka, kc = info.atom_keys.get(a) or "scene", info.atom_keys.get(c) or "scene"
@@ -454,49 +452,58 @@ def stability_bound(cfg) -> float:
     return b.max_stable_dt()
 
 
-def build_scene(cfg, arch: str | None = None, threads: int | None = None):
+def build_scene(cfg, arch: str | None = None, threads: int | None = None, timings=None):
     """The paper's construction stage for ``cfg``: place the atoms, let them settle under gravity
     for ``simulation.settle_time`` (with ``settle_damping`` added to the medium), set the cement
     between two steps at the settled positions, and put the pendulum's bob back at its release
     point at rest (``hold``). Returns the :class:`tcement.Simulation`; ``sim.scene`` is the
-    :class:`SceneInfo`."""
+    :class:`SceneInfo`. ``timings``: a :class:`tcement.timings.Timings` that gets the phases
+    ``scene`` (numpy), ``compile`` (finalize and the rebuild after settling) and ``settle``."""
+    from .timings import Timings
+
+    T = timings if timings is not None else Timings()
     s = cfg.simulation
-    b, info = populate(cfg)
     arch = arch or s.arch
     threads = threads if threads is not None else s.threads
     settle = s.settle_time > 0
-    medium = b.medium_damping
-    cement_args = cement_arguments(cfg, info, b) if cfg.cement.enabled else None
-    # the bound with the cement (set at the initial positions) and the settle viscosity
-    probe, _ = populate(cfg)
-    if cement_args is not None:
-        probe.cement(cement_args[0], contact_distance=cement_args[1], regions=cement_args[2])
-    probe.medium_damping = medium + (s.settle_damping if settle else 0.0)
-    bound = probe.max_stable_dt()
-    info.stability_dt = bound
     check = s.check_stability
+    with T.phase("scene"):
+        b, info = populate(cfg)
+        medium = b.medium_damping
+        cement_args = cement_arguments(cfg, info, b) if cfg.cement.enabled else None
+        # the bound with the cement set at the initial positions and the settle viscosity: on a
+        # copy when the scene settles first (its cement is set later, where the atoms came to rest)
+        probe = b.copy() if settle else b
+        new = np.zeros(0)
+        if cement_args is not None:
+            new = probe.cement(cement_args[0], contact_distance=cement_args[1], regions=cement_args[2])
+        probe.medium_damping = medium + (s.settle_damping if settle else 0.0)
+        bound = probe.max_stable_dt()
+        probe.medium_damping = medium
+        info.stability_dt = bound
     if check and s.dt > bound:
         raise config_error(cfg, "simulation.dt", f"{s.dt:g} s is over the stability bound {bound:.4g} s of this "
                                                  f"scene (stiffest mass: links, cement, ground and contacts); "
                                                  f"use dt <= {bound:.4g}")
+    final = dict(dt=s.dt, precision=s.precision, arch=arch, threads=threads, substeps=s.substeps,
+                 execution=s.execution, check_stability=check)
     if settle:
         b.medium_damping = medium + s.settle_damping
-        sim = b.finalize(dt=s.dt, precision=s.precision, arch=arch, threads=threads, substeps=s.substeps, execution=s.execution,
-                         check_stability=check)
-        sim.step(int(round(s.settle_time / s.dt)))
+        with T.phase("compile"):
+            sim = b.finalize(**final)
+        with T.phase("settle"):
+            sim.step(int(round(s.settle_time / s.dt)))
         # the medium goes back to normal: sim.cement rebuilds the model from the builder
         b.medium_damping = medium
-        if cement_args is not None:
-            new = sim.cement(cement_args[0], contact_distance=cement_args[1], regions=cement_args[2],
-                             check_stability=check)
-        else:
-            new = np.zeros(0)
-            _rebuild_without_cement(sim, check)
+        with T.phase("compile"):
+            if cement_args is not None:
+                new = sim.cement(cement_args[0], contact_distance=cement_args[1], regions=cement_args[2],
+                                 check_stability=check)
+            else:
+                _rebuild_without_cement(sim, check)
     else:
-        new = (b.cement(cement_args[0], contact_distance=cement_args[1], regions=cement_args[2])
-               if cement_args is not None else np.zeros(0))
-        sim = b.finalize(dt=s.dt, precision=s.precision, arch=arch, threads=threads, substeps=s.substeps, execution=s.execution,
-                         check_stability=check)
+        with T.phase("compile"):
+            sim = b.finalize(**final)
     info.cement_links = int(len(new))
     info.release_time = sim.time
     p = cfg.environment.pendulum

@@ -58,7 +58,7 @@ def test_plots_draw_the_table_series(tmp_path, monkeypatch):
         x, y = lines[name].get_data()
         np.testing.assert_array_equal(x, t)
         np.testing.assert_allclose(y, want, rtol=1e-15)
-    assert energy.axes[0].get_title() == "Energies - demo" and "J" in energy.axes[0].get_ylabel()
+    assert energy.axes[0].get_title(loc="right") == "Energies - demo" and "J" in energy.axes[0].get_ylabel()
     ax, ax2 = fracture.axes
     (broken,), (frags,) = ax.get_lines(), ax2.get_lines()
     assert broken.get_label() == "broken cement links" and frags.get_label() == "fragments"

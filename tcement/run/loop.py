@@ -16,6 +16,7 @@ from .outputs import (CHECKPOINT_DIR, CHECKPOINT_VERSION, NoCheckpoint, _atomic_
                       _save_npz, load_checkpoint, prepare_output, save_checkpoint_files)
 from .rendering import _Render
 from .trajectory import TRAJECTORY_FILE, TrajectoryWriter
+from ..timings import Timings, startup_seconds
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -41,6 +42,7 @@ def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: boo
     from .. import __version__
     from ..config import dump_config
 
+    startup = startup_seconds()
     o = cfg.output
     s = cfg.simulation
     frames = o.frames if frames is None else bool(frames)
@@ -60,7 +62,7 @@ def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: boo
     plan = {"render": bool(render), "frames": frames, "video": video, "still_at": still_at,
             "arch": arch or s.arch, "checkpoint_every": every,
             "trajectory": bool(getattr(o, "trajectory", False) if trajectory is None else trajectory)}
-    return _execute(cfg, out, plan, progress, log)
+    return _execute(cfg, out, plan, progress, log, startup=startup)
 
 
 def resume(out_dir, progress: bool | None = None, log=None, cfg=None) -> dict:
@@ -73,6 +75,7 @@ def resume(out_dir, progress: bool | None = None, log=None, cfg=None) -> dict:
     from .. import __version__
     from ..config import ConfigError, dump_config, parse_config
 
+    startup = startup_seconds()
     out = Path(out_dir)
     meta, snap, trk = load_checkpoint(out)
     if meta.get("tcement_version") != __version__:
@@ -82,10 +85,10 @@ def resume(out_dir, progress: bool | None = None, log=None, cfg=None) -> dict:
     if cfg is not None and dump_config(cfg) != meta["config"]:
         raise ConfigError(f"{getattr(cfg, '_source', '<config>')}: differs from the config of the run in {out} "
                           "(resume without CONFIG, or start a new run)")
-    return _execute(saved, out, meta["plan"], progress, log, checkpoint=(meta, snap, trk))
+    return _execute(saved, out, meta["plan"], progress, log, checkpoint=(meta, snap, trk), startup=startup)
 
 
-def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict:
+def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None, startup=None) -> dict:
     from .. import __version__
     from ..config import dump_config
     from ..scenes import build_scene
@@ -97,8 +100,11 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
     s = cfg.simulation
     render, frames, video = plan["render"], plan["frames"], plan["video"]
     still_at, arch, every = plan["still_at"], plan["arch"], plan["checkpoint_every"]
+    T = Timings()
+    if startup is not None:
+        T.add("startup", startup)
     t_start = time.perf_counter()
-    sim = build_scene(cfg, arch=arch)
+    sim = build_scene(cfg, arch=arch, timings=T)
     build_s = time.perf_counter() - t_start
     info = sim.scene
     steps_per_frame = max(1, int(round(1.0 / (o.fps * s.dt))))
@@ -115,12 +121,29 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
     frame_dt = steps_per_frame * s.dt
     end_t = s.duration if still_at is None else min(s.duration, still_at)
     nframes = int(math.ceil(end_t / frame_dt - 1e-9))
-    tracker = Tracker(sim)
+    with T.phase("measures"):
+        tracker = Tracker(sim)
     want_images = render and (frames or video or still_at is not None)
     renderer = None
     if want_images:
-        renderer = _Render(sim, cfg, out, frames or frame_dir is not None, video, log, frame_dir=frame_dir,
-                           start=first if checkpoint is not None else 0)
+        with T.phase("render"):
+            renderer = _Render(sim, cfg, out, frames or frame_dir is not None, video, log, frame_dir=frame_dir,
+                               start=first if checkpoint is not None else 0)
+
+    def draw() -> None:  # one frame: its rendering is timed by _Render, the rest is PNG/MP4 encoding
+        r0, t0 = renderer.frame_s, time.perf_counter()
+        renderer.add(sim)
+        drawn = renderer.frame_s - r0
+        T.add("render", drawn)
+        T.add("encode", time.perf_counter() - t0 - drawn)
+
+    def measure(frame: int) -> None:
+        with T.phase("measures"):
+            rows.append(tracker.measure(frame))
+        if traj is not None:
+            with T.phase("trajectory"):
+                _traj_add(traj, tracker, rows[-1], sim)
+
     if render and renderer is None and not (frames or video):
         log("rendering off (output.frames and output.video are false)")
     traj = None
@@ -133,12 +156,12 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
         log(f"resuming {cfg.name} at frame {first} of {nframes} (t = {rows[-1]['t']:.4g} s)")
     else:
         if plan.get("trajectory"):
-            traj = TrajectoryWriter.create(out / TRAJECTORY_FILE, sim, cfg, steps_per_frame, __version__)
-        rows = [tracker.measure(0)]
+            with T.phase("trajectory"):
+                traj = TrajectoryWriter.create(out / TRAJECTORY_FILE, sim, cfg, steps_per_frame, __version__)
+        rows = []
+        measure(0)
         if renderer is not None:
-            renderer.add(sim)
-        if traj is not None:
-            _traj_add(traj, tracker, rows[-1], sim)
+            draw()
     steps0 = int(meta["steps0"]) if checkpoint is not None else sim.steps
 
     def save_checkpoint(frame: int) -> None:
@@ -168,14 +191,14 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
     f = first - 1
     try:
         for f in range(first, nframes + 1):
-            tracker.advance(steps_per_frame)
-            rows.append(tracker.measure(f))
+            with T.phase("stepping"):
+                tracker.advance(steps_per_frame)
+            measure(f)
             if renderer is not None:
-                renderer.add(sim)
-            if traj is not None:
-                _traj_add(traj, tracker, rows[-1], sim)
+                draw()
             if every and f % every == 0 and f < nframes:
-                save_checkpoint(f)
+                with T.phase("outputs"):
+                    save_checkpoint(f)
                 last_ck = f
             if bar is not None:
                 el = time.perf_counter() - t_sim0
@@ -201,17 +224,22 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
     sim_s = time.perf_counter() - t_sim0
     still_path = None
     if still_at is not None and renderer is not None and renderer.active and error is None:
+        r0 = renderer.frame_s
         img = renderer.image(sim)
+        T.add("render", renderer.frame_s - r0)
         if img is not None:
             from ..video import write_png
 
             still_path = out / f"still_{rows[-1]['t']:.3f}.png"
-            write_png(still_path, img)
+            with T.phase("encode"):
+                write_png(still_path, img)
     if renderer is not None:
-        renderer.close(discard=error is not None)
+        with T.phase("encode"):  # the video's last frames and its file
+            renderer.close(discard=error is not None)
     if traj is not None:
-        traj.close(complete=error is None)
-    wall = time.perf_counter() - t_start
+        with T.phase("trajectory"):
+            traj.close(complete=error is None)
+    t_out = time.perf_counter()
     steps = sim.steps - steps0
     sess_steps = sim.steps - sess_steps0
     stats = sim.stats()
@@ -230,6 +258,18 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
     final["previous_positions"] = sim.previous_positions()
     final["time"] = np.array(sim.time)
     _save_npz(out / "state_final.npz", final)
+    T.add("outputs", time.perf_counter() - t_out)
+    if o.plots and len(rows) > 1:
+        try:
+            with T.phase("plots"):
+                from ..plots import plot_metrics
+
+                plot_metrics(rows, out, title=cfg.name)
+        except ImportError:
+            pass
+        except Exception as e:
+            log(f"plots skipped: {type(e).__name__}: {e}")
+    wall = time.perf_counter() - t_start
     summary = {
         "name": cfg.name,
         "description": cfg.description,
@@ -272,16 +312,8 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None) -> dict
         "error": None if error is None else f"{type(error).__name__}: {error}",
     }
     summary.update(tracker.outcomes(rows))
+    summary["timings"] = T.report(wall)
     _atomic_write(out / "summary.json", json.dumps(_json_safe(summary), indent=2) + "\n")
-    if o.plots and len(rows) > 1:
-        try:
-            from ..plots import plot_metrics
-
-            plot_metrics(rows, out, title=cfg.name)
-        except ImportError:
-            pass
-        except Exception as e:
-            log(f"plots skipped: {type(e).__name__}: {e}")
     sim.close()
     if error is not None:
         log(f"the run stopped at frame {len(rows) - 1} of {nframes}; what was measured until then is in {out}")

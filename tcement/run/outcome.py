@@ -42,7 +42,14 @@ class Tracker:
         self.atoms = np.array(sorted(set(np.unique(self.atom).tolist()) - set(sup)), dtype=np.int64)
         self.atom_index = {int(a): k for k, a in enumerate(self.atoms)}
         self.mobile_mask = np.isin(self.atom, self.atoms)
-        self.masses_of = [np.nonzero(self.atom == a)[0] for a in self.atoms]
+        # the masses of self.atoms, atom after atom (a stable sort keeps each atom's in index order),
+        # and where each atom's run starts: per-atom reductions in one numpy call each
+        self._by_atom = np.nonzero(self.mobile_mask)[0]
+        self._by_atom = self._by_atom[np.argsort(self.atom[self._by_atom], kind="stable")]
+        counts = np.searchsorted(self.atom[self._by_atom], self.atoms, side="right")
+        self._atom_starts = np.concatenate([[0], counts[:-1]]).astype(np.int64)
+        self._cement = sim.cement_mask()
+        self._topology = None  # (intact cement, fragments, attached, labels, main): redone after a break
         self.rest_speed = float(rest_speed)
         self.t0 = sim.time
         self.x0 = sim.positions()
@@ -129,40 +136,55 @@ class Tracker:
                 sim.step(nsteps - done)
                 return
 
+    def _fragments(self) -> tuple:
+        """(fragments, attached atoms, fragment label per atom, main fragment, its masses), computed
+        again only when a cement link has broken since the last call (breaks are for ever, so the
+        fragments change only then)."""
+        intact = self.sim.link_states()[self._cement] == 0
+        top = self._topology
+        if top is not None and np.array_equal(top[0], intact):
+            return top[1:]
+        sim = self.sim
+        frags = sim.fragments()
+        att = set(sim.attached_to_supports())
+        label = np.full(len(self.atoms), -1, np.int64)
+        for k, g in enumerate(frags):
+            idx = np.searchsorted(self.atoms, np.asarray(g, dtype=np.int64))
+            ok = (idx < len(self.atoms)) & (self.atoms[np.minimum(idx, len(self.atoms) - 1)] == g)
+            label[idx[ok]] = k
+        # main fragment: the largest (ties: lowest atom id); its reference is the release state
+        main = max(frags, key=lambda g: (len(g), -g[0])) if frags else []
+        mm = np.nonzero(np.isin(self.atom, main))[0]
+        attached = np.isin(self.atoms, np.fromiter(att, np.int64, len(att)))
+        self._topology = (intact, frags, att, label, attached, main, mm)
+        return self._topology[1:]
+
+    def _per_fragment_any(self, label: np.ndarray, flags: np.ndarray, nfrag: int) -> np.ndarray:
+        """For each fragment k: is any atom with label k flagged."""
+        ok = label >= 0
+        return np.bincount(label[ok], weights=flags[ok].astype(np.float64), minlength=nfrag)[:nfrag] > 0
+
     def measure(self, frame: int) -> dict:
         sim = self.sim
         x = sim.positions()
         v = sim.velocities()
         t = sim.time - self.t0
-        frags = sim.fragments()
-        att = set(sim.attached_to_supports())
+        frags, att, label, attached, main, mm = self._fragments()
         na = len(self.atoms)
-        label = np.full(na, -1, np.int64)
-        for k, g in enumerate(frags):
-            for a in g:
-                if int(a) in self.atom_index:
-                    label[self.atom_index[int(a)]] = k
         sp = np.linalg.norm(v, axis=1)
-        aspeed = np.array([float(sp[ms].max()) if len(ms) else 0.0 for ms in self.masses_of])
-        if self.ground_h is not None:
+        starts = self._atom_starts
+        aspeed = np.maximum.reduceat(sp[self._by_atom], starts) if na else np.zeros(0)
+        if self.ground_h is not None and na:
             on = x[:, 2] - self.ground_h < self.ground_r + self.ground_tol
-            aon = np.array([bool(on[ms].any()) for ms in self.masses_of])
+            aon = np.logical_or.reduceat(on[self._by_atom], starts)
         else:
             aon = np.zeros(na, bool)
-        fgr = np.zeros(len(frags), bool)
-        for k in range(len(frags)):
-            fgr[k] = bool(aon[label == k].any())
+        fgr = self._per_fragment_any(label, aon, len(frags))
         grounded = fgr[label] if na else np.zeros(0, bool)
-        attached = np.array([int(a) in att for a in self.atoms], dtype=bool)
-        fatt = np.zeros(len(frags), bool)
-        for k in range(len(frags)):
-            fatt[k] = bool(attached[label == k].any())
+        fatt = self._per_fragment_any(label, attached, len(frags))
         bob_contact = int(self.bob_touches(x))
         if bob_contact and self.t_impact is None:
             self.t_impact = t
-        # main fragment: the largest (ties: lowest atom id); its reference is the release state
-        main = max(frags, key=lambda g: (len(g), -g[0])) if frags else []
-        mm = np.nonzero(np.isin(self.atom, main))[0]
         yaw = slide = height = 0.0
         if len(mm):
             height = float(np.ptp(x[mm, 2]))
@@ -174,10 +196,10 @@ class Tracker:
         e = sim.energy()
         self.times.append(t)
         self.own_grounded.append(aon)
-        self.labels.append(label)
+        self.labels.append(label.copy())
         self.grounded.append(grounded)
         self.speed.append(aspeed)
-        self.attached.append(attached)
+        self.attached.append(attached.copy())
         row = {
             "frame": frame, "t": t, "kinetic": e["kinetic"], "potential": e["potential"], "total": e["total"],
             "broken_links": sim.broken_links(), "fragments": len(frags), "attached_atoms": int(attached.sum()),

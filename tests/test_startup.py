@@ -1,0 +1,102 @@
+"""What a run costs besides its physics (issue 22): the offline cache stays usable after a killed
+process, summary.json splits the wall time, and the per-frame measures give the same numbers
+as a direct computation."""
+
+import os
+import time
+
+from tcement import runtime
+
+
+def test_a_stale_offline_cache_lock_is_removed_and_a_fresh_one_kept(tmp_path):
+    lock = tmp_path / "ticache.lock"
+    lock.write_bytes(b"")
+    assert not runtime.clear_stale_cache_lock(str(tmp_path))  # held now by a live reader
+    assert lock.exists()
+    old = time.time() - runtime.STALE_CACHE_LOCK_S - 5
+    os.utime(lock, (old, old))  # left by a process killed while it held the lock
+    assert runtime.clear_stale_cache_lock(str(tmp_path))
+    assert not lock.exists()
+    assert not runtime.clear_stale_cache_lock(str(tmp_path))  # nothing to remove
+
+
+DROP = """scene:
+  blocks:
+    - atom: {type: cube, mesh: 0.02, mass: 0.01, stiffness: 2000, damping: 0.5}
+      position: [0.0, 0.0, 0.05]
+    - atom: {type: cube, mesh: 0.02, mass: 0.01, stiffness: 2000, damping: 0.5}
+      position: [0.04, 0.0, 0.05]
+cement: {stiffness: 500, contact_distance: 0.021}
+simulation: {dt: 2.0e-4, duration: 0.08, threads: 1}
+output: {fps: 50}
+"""
+
+
+def test_summary_splits_the_wall_time(tmp_path):
+    import yaml
+
+    from tcement.config import parse_config
+    from tcement.run import run
+    from tcement.timings import PHASES
+
+    cfg = parse_config(yaml.safe_load(DROP), source="<drop>")
+    s = run(cfg, out_dir=tmp_path / "run", render=False, progress=False, log=lambda m: None, checkpoint_every=0)
+    t = s["timings"]
+    assert set(t) == {f"{p}_s" for p in PHASES} | {"other_s"}
+    for name in ("scene", "compile", "stepping", "measures", "outputs", "plots"):
+        assert t[f"{name}_s"] > 0, name
+    assert t["render_s"] == t["encode_s"] == t["settle_s"] == 0.0  # no rendering, no settling
+    inner = sum(v for k, v in t.items() if k not in ("startup_s", "other_s"))
+    assert abs(inner + t["other_s"] - s["wall_time_s"]) < 1e-3
+    assert t["stepping_s"] <= s["sim_wall_s"]  # the frame loop holds the stepping
+
+
+def _naive(sim, tracker):
+    """The per-atom series of one frame computed directly, atom by atom."""
+    import numpy as np
+
+    x, v = sim.positions(), sim.velocities()
+    frags = sim.fragments()
+    att = set(sim.attached_to_supports())
+    atoms = [int(a) for a in tracker.atoms]
+    atom_of = sim.model.np["atom"]
+    label = [next((k for k, g in enumerate(frags) if a in g), -1) for a in atoms]
+    speed = [float(np.linalg.norm(v[atom_of == a], axis=1).max()) for a in atoms]
+    on = x[:, 2] - tracker.ground_h < tracker.ground_r + tracker.ground_tol
+    own = [bool(on[atom_of == a].any()) for a in atoms]
+    grounded = [any(own[m] for m in range(len(atoms)) if label[m] == label[k]) for k in range(len(atoms))]
+    return label, speed, own, grounded, [a in att for a in atoms], len(frags)
+
+
+def test_the_frame_measures_follow_breaks_and_match_a_direct_computation(monkeypatch):
+    import numpy as np
+    import yaml
+
+    from tcement.config import parse_config
+    from tcement.run import Tracker
+    from tcement.scenes import build_scene
+
+    sim = build_scene(parse_config(yaml.safe_load(DROP), source="<drop>"))
+    tracker = Tracker(sim)
+    calls = []
+    real = type(sim).fragments
+    monkeypatch.setattr(type(sim), "fragments", lambda self: calls.append(1) or real(self))
+    for frame in range(3):
+        row = tracker.measure(frame)
+        sim.step(40)
+    assert len(calls) == 1 and row["fragments"] == 1  # nothing broke: the fragments were found once
+    # pull the second cube away: its cement breaks, and the next frame sees two fragments
+    x = sim.positions()
+    second = sim.model.np["atom"] == int(tracker.atoms[1])
+    x[second, 0] += 0.01
+    sim.set_positions(x, keep_velocities=False)
+    sim.step(1)
+    assert sim.broken_links() > 0
+    row = tracker.measure(3)
+    assert len(calls) == 2 and row["fragments"] == 2
+    label, speed, own, grounded, attached, nfrag = _naive(sim, tracker)
+    assert tracker.labels[-1].tolist() == label and nfrag == row["fragments"]
+    assert np.array_equal(tracker.speed[-1], speed)  # bit for bit: a max is exact
+    assert tracker.own_grounded[-1].tolist() == own and tracker.grounded[-1].tolist() == grounded
+    assert tracker.attached[-1].tolist() == attached
+    sim.close()
