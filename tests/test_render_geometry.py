@@ -84,3 +84,49 @@ def test_ground_triangles_cover_the_lower_picture():
     d3 = cross2(t[:, 0] - t[:, 2], q - t[:, 2])
     inside = ((d1 >= 0) & (d2 >= 0) & (d3 >= 0)) | ((d1 <= 0) & (d2 <= 0) & (d3 <= 0))
     assert inside.any()
+
+
+def tile_by_tile(camera, width, height, center_xy, half, ground_z):
+    """The ground's screen triangles computed one tile at a time (the plain form of
+    ground_screen_triangles): clip, project, cull, shade, fan."""
+    from tcement.render import colors as C
+    from tcement.render.geometry import _clip_polygon, ground_quads
+
+    quads, col, _ = ground_quads(center_xy, half, ground_z)
+    f = camera.basis()[2]
+    ld = np.array([0.35, -0.45, 0.82]) / np.linalg.norm([0.35, -0.45, 0.82])
+    lambert = 0.72 + 0.28 * max(float(ld[2]), 0.0)
+    near = max(camera.near, 0.02 * camera.distance)
+    tris, cols = [], []
+    for quad, c in zip(quads, col):
+        depth = (quad - camera.position) @ f
+        poly = None if np.all(depth < near) else _clip_polygon(np.concatenate([quad, np.tile(c, (4, 1))], 1), depth, near)
+        if poly is None:
+            continue
+        px, py, _ = project(poly[:, :3], camera, width, height)
+        if np.all(px < 0) or np.all(px > width) or np.all(py < 0) or np.all(py > height):
+            continue
+        v = np.stack([px / width, 1.0 - py / height], axis=1)
+        fade = np.clip((np.max(np.abs(poly[:, :2] - np.asarray(center_xy)), axis=1) / half - 0.55) / 0.45, 0, 1)[:, None]
+        bg = C.BACKGROUND_BOTTOM[None] * (1 - v[:, 1:2]) + C.BACKGROUND_TOP[None] * v[:, 1:2]
+        rgb = (1 - fade) * (lambert * poly[:, 3:6]) + fade * bg
+        for i in range(1, len(v) - 1):
+            tris.append(v[[0, i, i + 1]])
+            cols.append(rgb[[0, i, i + 1]])
+    return np.concatenate(tris).astype(np.float32), np.clip(np.concatenate(cols), 0, 1).astype(np.float32)
+
+
+@pytest.mark.parametrize("position, lookat", [((0.5, -1.0, 0.5), (0.0, 0.0, 0.2)),  # near plane cuts tiles
+                                              ((0.3, -0.4, 0.05), (0.0, 0.3, 0.0)),  # grazing, close
+                                              ((0.0, -0.2, 3.0), (0.0, 0.0, 0.0)),  # from high above
+                                              ((2.0, 1.0, -0.3), (0.0, 0.0, 0.1))])  # from below the ground
+def test_ground_tiles_computed_together_equal_tiles_computed_alone(position, lookat):
+    """The viewer recomputes the ground whenever its camera moves, so the tiles are computed
+    together; every vertex and colour must be bit for bit what each tile gives alone (the offscreen
+    frames stay the same), in the same order."""
+    cam = Camera(position, lookat, (0, 0, 1), 45)
+    half = max(3 * np.linalg.norm(np.subtract(position, lookat)[:2]), cam.distance)
+    got = ground_screen_triangles(cam, 320, 180, (0.05, -0.1), half, 0.0)
+    want = tile_by_tile(cam, 320, 180, (0.05, -0.1), half, 0.0)
+    assert len(got[0]) == len(want[0]) > 0
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])

@@ -212,18 +212,21 @@ def swing_points(pivot, bob, n: int = 16) -> np.ndarray:
 def project(points, camera: Camera, width: int, height: int):
     """World points (n, 3) m -> (px, py, depth): pixel coordinates with the origin at the top-left
     corner of the image (x right, y down; pixel centres at +0.5) and the distance in front of the
-    camera along its axis (m, <= 0 behind it)."""
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    h = np.concatenate([p, np.ones((p.shape[0], 1))], axis=1)
+    camera along its axis (m, <= 0 behind it). Stacks of point sets (..., n, 3) give (..., n)
+    arrays, each set computed exactly as it would be alone."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim < 3:
+        p = p.reshape(-1, 3)
+    h = np.concatenate([p, np.ones(p.shape[:-1] + (1,))], axis=-1)
     cam = h @ camera.view_matrix().T
     clip = cam @ camera.projection_matrix(width / height).T
-    w = clip[:, 3]
+    w = clip[..., 3]
     with np.errstate(divide="ignore", invalid="ignore"):
-        nx = clip[:, 0] / w
-        ny = clip[:, 1] / w
+        nx = clip[..., 0] / w
+        ny = clip[..., 1] / w
     px = (nx + 1.0) * 0.5 * width
     py = (1.0 - ny) * 0.5 * height
-    return px, py, -cam[:, 2]
+    return px, py, -cam[..., 2]
 
 
 def projected_radius(points, radius, camera: Camera, height: int):

@@ -30,7 +30,7 @@ from .. import links as L
 from .. import runtime
 from . import colors as C
 from .camera import Camera, camera_from, project, swing_points
-from .geometry import GROUND_CELLS, atom_surface, ground_screen_triangles
+from .geometry import GROUND_CELLS, atom_surface, ground_screen_triangles, max_ground_quads
 
 STYLES = ("lines", "solid")
 #: Colour modes: see :class:`SceneDrawing`.
@@ -39,8 +39,8 @@ COLOR_MODES = ("atom", "fragment", "cement_zone", "speed", "stretch")
 #: in the "stretch" mode; cement links saturate at their break strain.
 STRETCH_ATOM_FULL = 0.02
 #: Largest number of 2D vertices a drawing whose camera moves may need: the background's 6 and up
-#: to 3 triangles for each ground cell clipped at the near plane.
-MAX_2D_VERTICES = 6 + 9 * GROUND_CELLS * GROUND_CELLS
+#: to 3 triangles for each ground tile clipped at the near plane.
+MAX_2D_VERTICES = 6 + 9 * max_ground_quads(GROUND_CELLS)
 
 def check_color_by(mode: str) -> None:
     """ValueError unless ``mode`` is one of :data:`COLOR_MODES`."""

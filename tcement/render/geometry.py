@@ -189,6 +189,13 @@ def _clip_polygon(poly: np.ndarray, depth: np.ndarray, near: float):
     return np.array(out) if len(out) >= 3 else None
 
 
+def max_ground_quads(cells: int = GROUND_CELLS) -> int:
+    """Most tiles :func:`ground_quads` makes for ``cells``: its tile size is rounded down to 1, 2
+    or 5 times a power of ten (at most 2.5 times smaller), so at most 2 * ceil(1.25 cells) a side."""
+    side = 2 * int(np.ceil(1.25 * cells))
+    return side * side
+
+
 def ground_screen_triangles(camera, width: int, height: int, center_xy, half: float, ground_z: float,
                             light_dir=(0.35, -0.45, 0.82), cells: int = GROUND_CELLS,
                             background=(C.BACKGROUND_BOTTOM, C.BACKGROUND_TOP)):
@@ -200,7 +207,11 @@ def ground_screen_triangles(camera, width: int, height: int, center_xy, half: fl
     edge, so it has no hard horizon),
     clipped at the camera's near side and projected with the camera maths of
     :mod:`tcement.render.camera`. Drawing it in 2D behind the 3D scene costs next to nothing,
-    while a lit full-screen GGUI mesh costs tens of ms per light per frame on lavapipe."""
+    while a lit full-screen GGUI mesh costs tens of ms per light per frame on lavapipe.
+
+    Tiles wholly in front of the near plane are computed together (each exactly as alone, so a
+    moving camera can recompute the ground every frame); the few it cuts are clipped one by one.
+    The triangles come tile by tile, in the order of :func:`ground_quads`."""
     from .camera import project  # local: camera imports nothing from here
 
     quads, col, step = ground_quads(center_xy, half, ground_z, cells)
@@ -209,29 +220,62 @@ def ground_screen_triangles(camera, width: int, height: int, center_xy, half: fl
     ld = ld / np.linalg.norm(ld)
     lambert = 0.72 + 0.28 * max(float(ld[2]), 0.0)
     near = max(camera.near, 0.02 * camera.distance)
-    tris, cols = [], []
-    for quad, c in zip(quads, col):
-        depth = (quad - camera.position) @ f
-        if np.all(depth < near):
-            continue
-        # carry xyz + colour through the clip
-        attrs = np.concatenate([quad, np.tile(c, (4, 1))], axis=1)
-        poly = _clip_polygon(attrs, depth, near)
-        if poly is None:
-            continue
-        xyz, rgb = poly[:, :3], poly[:, 3:6]
-        px, py, _ = project(xyz, camera, width, height)
-        if (np.all(px < 0) or np.all(px > width) or np.all(py < 0) or np.all(py > height)):
-            continue
-        v = np.stack([px / width, 1.0 - py / height], axis=1)
+    center = np.asarray(center_xy)
+    bg0, bg1 = np.asarray(background[0]), np.asarray(background[1])
+    depth = (quads - camera.position) @ f  # (q, 4)
+    front = np.all(depth >= near, axis=1)
+    cut = ~front & np.any(depth >= near, axis=1)
+
+    def shade(xyz, rgb, px, py):
+        """Screen vertices and colours of polygons (..., k, 3) projected to (px, py)."""
+        v = np.stack([px / width, 1.0 - py / height], axis=-1)
         # fade into the background at the far edge of the plane (by distance from its centre)
-        r = np.max(np.abs(xyz[:, :2] - np.asarray(center_xy)[None, :]), axis=1) / half
-        fade = np.clip((r - 0.55) / 0.45, 0.0, 1.0)[:, None]
-        bg = (np.asarray(background[0])[None, :] * (1 - v[:, 1:2]) + np.asarray(background[1])[None, :] * v[:, 1:2])
-        rgb = (1 - fade) * (lambert * rgb) + fade * bg
-        for i in range(1, len(v) - 1):
-            tris.append(v[[0, i, i + 1]])
-            cols.append(rgb[[0, i, i + 1]])
-    if not tris:
+        r = np.max(np.abs(xyz[..., :2] - center), axis=-1) / half
+        fade = np.clip((r - 0.55) / 0.45, 0.0, 1.0)[..., None]
+        bg = bg0 * (1 - v[..., 1:2]) + bg1 * v[..., 1:2]
+        return v, (1 - fade) * (lambert * rgb) + fade * bg
+
+    def on_screen(px, py):
+        return ~(np.all(px < 0, axis=-1) | np.all(px > width, axis=-1) | np.all(py < 0, axis=-1)
+                 | np.all(py > height, axis=-1))
+
+    fan = [0, 1, 2, 0, 2, 3]
+    idx = np.nonzero(front)[0]
+    xyz = quads[idx]
+    rgb = np.broadcast_to(col[idx][:, None, :], xyz.shape)
+    px, py, _ = project(xyz, camera, width, height)
+    keep = on_screen(px, py)
+    idx = idx[keep]
+    v, c = shade(xyz[keep], rgb[keep], px[keep], py[keep])
+    front_v, front_c = v[:, fan].reshape(-1, 2), c[:, fan].reshape(-1, 3)  # 6 vertices a tile
+    polys = {}  # vertex count -> [(tile index, clipped polygon)] of the tiles the near plane cuts
+    for k in np.nonzero(cut)[0]:
+        # carry xyz + colour through the clip
+        attrs = np.concatenate([quads[k], np.tile(col[k], (4, 1))], axis=1)
+        poly = _clip_polygon(attrs, depth[k], near)
+        if poly is not None:
+            polys.setdefault(len(poly), []).append((int(k), poly))
+    cut_pieces = []  # (tile index, vertices, colours)
+    for nv, group in polys.items():
+        poly = np.stack([g[1] for g in group])
+        pxyz, prgb = poly[..., :3], poly[..., 3:6]
+        ppx, ppy, _ = project(pxyz, camera, width, height)
+        pv, pc = shade(pxyz, prgb, ppx, ppy)
+        tri = [j for i in range(1, nv - 1) for j in (0, i, i + 1)]
+        for (k, _), ok, gv, gc in zip(group, on_screen(ppx, ppy), pv, pc):
+            if ok:
+                cut_pieces.append((k, gv[tri], gc[tri]))
+    cut_pieces.sort(key=lambda piece: piece[0])
+    # merge in tile order: the front tiles' block split where the cut tiles come
+    verts, cols, at = [], [], 0
+    for k, pv, pc in cut_pieces:
+        end = int(np.searchsorted(idx, k))
+        verts += [front_v[6 * at:6 * end], pv]
+        cols += [front_c[6 * at:6 * end], pc]
+        at = end
+    verts.append(front_v[6 * at:])
+    cols.append(front_c[6 * at:])
+    out_v, out_c = np.concatenate(verts), np.concatenate(cols)
+    if not len(out_v):
         return np.zeros((0, 2), np.float32), np.zeros((0, 3), np.float32)
-    return (np.concatenate(tris).astype(np.float32), np.clip(np.concatenate(cols), 0, 1).astype(np.float32))
+    return out_v.astype(np.float32), np.clip(out_c, 0, 1).astype(np.float32)
