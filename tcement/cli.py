@@ -33,7 +33,12 @@ def _add_set(p):
                         "repeatable")
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: The commands whose parsers are built without the sweep's (importing tcement.sweep loads Dask's
+#: configuration: a quarter of a second a ``tcement run`` does not need).
+_NOT_SWEEP = ("validate", "run", "atoms", "export", "bench")
+
+
+def build_parser(with_sweep: bool = True) -> argparse.ArgumentParser:
     p = _Parser(prog="tcement", description="Physical construction and fracture of mass-spring objects "
                                             "(Luciani & Godard 1997) on Taichi.")
     from . import __version__
@@ -84,9 +89,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--force", action="store_true", help="replace an existing output")
     e.add_argument("--points", action="store_true", help="usd: masses as Points with widths instead of one "
                                                          "mesh per atom")
-    from .sweep.command import add_parser as _add_sweep
+    if with_sweep:
+        from .sweep.command import add_parser as _add_sweep
 
-    _add_sweep(sub, _add_set)
+        _add_sweep(sub, _add_set)
     b = sub.add_parser("bench", help="benchmarks (tcement.bench); arguments are passed on", add_help=False)
     b.add_argument("args", nargs=argparse.REMAINDER)
     return p
@@ -230,8 +236,8 @@ def main(argv=None) -> int:
     # its worker threads would only start, spin and fight the simulation for the cores
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     argv = sys.argv[1:] if argv is None else list(argv)
-    parser = build_parser()
     first = next((i for i, a in enumerate(argv) if a not in ("-v", "--verbose")), len(argv))
+    parser = build_parser(with_sweep=not (first < len(argv) and argv[first] in _NOT_SWEEP))
     if first < len(argv) and argv[first] == "bench":  # everything after it is tcement.bench's (argparse's
         # REMAINDER would refuse a leading option such as `tcement bench --quick` or `tcement bench -h`)
         ns = argparse.Namespace(cmd="bench", args=argv[first + 1:], verbose=first > 0)
