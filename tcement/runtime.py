@@ -70,6 +70,9 @@ def ensure(arch: str = "cpu", threads: int | None = None, debug: bool = False) -
     # TCEMENT_TI_ADVANCED_OPT=1.
     kwargs["advanced_optimization"] = os.environ.get("TCEMENT_TI_ADVANCED_OPT", "") == "1"
     clear_stale_cache_lock()
+    from . import taichi_frontend
+
+    taichi_frontend.install()
     with contextlib.redirect_stdout(sys.stderr):  # its "Starting on arch" line; stdout is the caller's
         ti.init(**kwargs)
     got = ti.lang.impl.current_cfg().arch

@@ -100,3 +100,56 @@ def test_the_frame_measures_follow_breaks_and_match_a_direct_computation(monkeyp
     assert tracker.own_grounded[-1].tolist() == own and tracker.grounded[-1].tolist() == grounded
     assert tracker.attached[-1].tolist() == attached
     sim.close()
+
+
+def test_the_cheaper_taichi_front_end_decides_and_reports_as_taichi_does():
+    import pytest
+    import taichi as ti
+    from taichi.lang import kernel_impl
+
+    from tcement import taichi_frontend
+
+    runtime.ensure("cpu")
+    assert taichi_frontend.install() and kernel_impl._inside_class is taichi_frontend._inside_class
+    original = taichi_frontend.ORIGINAL["inside_class"]
+    seen = []
+
+    def both(level_of_class_stackframe):  # called where Taichi calls it; one frame deeper for each
+        seen.append((original(level_of_class_stackframe + 1),
+                     taichi_frontend._inside_class(level_of_class_stackframe + 1)))
+        return seen[-1][1]
+
+    kernel_impl._inside_class = both
+    try:
+        @ti.data_oriented
+        class Holder:
+            def __init__(self):
+                self.x = ti.field(ti.f32, shape=4)
+
+            @ti.kernel
+            def fill(self, v: ti.f32):
+                for i in self.x:
+                    self.x[i] = v + self.twice(i)
+
+            @ti.func
+            def twice(self, i):
+                return 2.0 * i
+
+        @ti.kernel
+        def plain(a: ti.f32) -> ti.f32:
+            return a + 1.0
+    finally:
+        kernel_impl._inside_class = taichi_frontend._inside_class
+    assert seen == [(True, True), (True, True), (False, False)]
+    h = Holder()
+    h.fill(1.0)
+    assert h.x.to_numpy().tolist() == [1.0, 3.0, 5.0, 7.0] and plain(1.0) == 2.0
+
+    @ti.kernel
+    def broken(a: ti.f32) -> ti.f32:
+        return a + no_such_name  # noqa: F821
+
+    with pytest.raises(Exception) as err:
+        broken(1.0)
+    text = str(err.value)
+    assert "test_startup.py" in text and "no_such_name" in text and "^^^^" in text
