@@ -129,29 +129,30 @@ class Model:
         self.link_dfree = _field(fb, R, nc)
         self._tree = fb.finalize()
 
-        put = fill_field
-
         inv = np.where(fixed, 0.0, 1.0 / m)
-        put(self.mass, m, self.n)
-        put(self.mass_inv, inv, self.n)
-        put(self.mass_fixed, fixed.astype(np.int32), self.n)
-        put(self.mass_atom, self.np["atom"].astype(np.int32), self.n)
-        put(self.csr_start, start, self.n + 1)
+        rt = np.float32 if precision == "f32" else np.float64
+        i32 = np.int32
+        # one kernel writes every field (a from_numpy per field would compile one copy kernel each:
+        # about 20 ms a field here); the values are rounded to the model's precision by numpy first
+        per_mass_real = np.zeros((max(self.n, 1), 2), rt)
+        per_mass_real[: self.n] = np.column_stack([m, inv])
+        per_mass_int = np.zeros((self.n + 1, 3), i32)
+        per_mass_int[: self.n, 0] = fixed
+        per_mass_int[: self.n, 1] = self.np["atom"]
+        per_mass_int[:, 2] = start
+        e_real = np.zeros((max(ne, 1), 3), rt)
+        e_int = np.zeros((max(ne, 1), 3), i32)
+        l_real = np.zeros((max(nc, 1), 5), rt)
+        l_int = np.zeros((max(self.nl, 1), 2), i32)
         if self.nl:
-            put(self.entry_nbr, nbr, ne)
-            put(self.entry_link, lid, ne)
-            put(self.entry_type, table.type[lid], ne)
-            put(self.entry_rest, table.rest[lid], ne)
-            put(self.entry_k, table.k[lid], ne)
-            put(self.entry_z, table.z[lid], ne)
-            put(self.link_i, table.pairs[:, 0].astype(np.int32), self.nl)
-            put(self.link_j, table.pairs[:, 1].astype(np.int32), self.nl)
+            e_real[:ne] = np.column_stack([table.rest[lid], table.k[lid], table.z[lid]])
+            e_int[:ne] = np.column_stack([nbr, lid, table.type[lid]])
+            l_int[: self.nl] = table.pairs
             if self.has_cement:
-                put(self.link_kc, table.kc, self.nl)
-                put(self.link_kr, table.kr, self.nl)
-                put(self.link_dpeak, table.dpeak, self.nl)
-                put(self.link_dbreak, table.dbreak, self.nl)
-                put(self.link_dfree, table.dfree, self.nl)
+                l_real[: self.nl] = np.column_stack([table.kc, table.kr, table.dpeak, table.dbreak, table.dfree])
+        from .model_upload import upload_kernel
+
+        upload_kernel(self)(per_mass_real, per_mass_int, e_real, e_int, l_real, l_int)
 
     def destroy(self) -> None:
         if self._tree is not None:
