@@ -2,6 +2,10 @@
 
 Re-initialising Taichi destroys every field, so a change of arch or thread count invalidates
 simulations built before it; :func:`generation` lets them notice.
+
+Taichi's offline cache (its compiled kernels on disk) lives in tcement's own cache folder
+(:func:`offline_cache_dir`) with room for 1 GiB, unless ``TI_OFFLINE_CACHE_FILE_PATH`` names
+another; a stale lock on it is removed first (:func:`clear_stale_cache_lock`).
 """
 
 from __future__ import annotations
@@ -23,6 +27,24 @@ _generation = 0
 #: (s) was left by a process killed in between, and makes every later process on the machine
 #: compile all its kernels again (Taichi cannot read the cache and says so on each start).
 STALE_CACHE_LOCK_S = 60.0
+
+
+#: Size (bytes) the offline cache may reach before Taichi evicts its least recently used quarter.
+#: Taichi's default, 100 MiB in a folder every Taichi program shares, is reached in a few test
+#: runs here (every new scene adds kernels of ~20 kB each), and then the step kernels of the
+#: shipped scenes are evicted and compiled again (seconds each).
+OFFLINE_CACHE_BYTES = 1 << 30
+
+
+def offline_cache_dir() -> str | None:
+    """tcement's own folder for Taichi's offline cache (``<user cache>/tcement/taichi-<version>``),
+    or None when the user chose one with Taichi's ``TI_OFFLINE_CACHE_FILE_PATH``."""
+    if os.environ.get("TI_OFFLINE_CACHE_FILE_PATH"):
+        return None
+    from .usercache import cache_dir
+
+    version = ".".join(str(v) for v in tuple(getattr(ti, "__version__", ())))
+    return str(cache_dir() / f"taichi-{version or 'unknown'}")
 
 
 def clear_stale_cache_lock(cache_dir: str | None = None) -> bool:
@@ -69,7 +91,12 @@ def ensure(arch: str = "cpu", threads: int | None = None, debug: bool = False) -
     # kernels and measured no faster here (bench core, 2 threads); opt back in with
     # TCEMENT_TI_ADVANCED_OPT=1.
     kwargs["advanced_optimization"] = os.environ.get("TCEMENT_TI_ADVANCED_OPT", "") == "1"
-    clear_stale_cache_lock()
+    cache = offline_cache_dir()
+    if cache is not None:
+        kwargs["offline_cache_file_path"] = cache
+        if not os.environ.get("TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES"):
+            kwargs["offline_cache_max_size_of_files"] = OFFLINE_CACHE_BYTES
+    clear_stale_cache_lock(cache)
     from . import taichi_frontend
 
     taichi_frontend.install()

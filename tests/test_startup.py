@@ -153,3 +153,29 @@ def test_the_cheaper_taichi_front_end_decides_and_reports_as_taichi_does():
         broken(1.0)
     text = str(err.value)
     assert "test_startup.py" in text and "no_such_name" in text and "^^^^" in text
+
+
+def test_taichi_keeps_its_kernels_in_tcements_cache_folder(tmp_path, monkeypatch):
+    monkeypatch.setenv("TCEMENT_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("TI_OFFLINE_CACHE_FILE_PATH", raising=False)
+    assert runtime.offline_cache_dir() == str(tmp_path / "taichi-1.7.4")
+    monkeypatch.setenv("TI_OFFLINE_CACHE_FILE_PATH", "/somewhere/else")
+    assert runtime.offline_cache_dir() is None  # the user's choice is Taichi's to apply
+
+
+def test_the_user_cache_keeps_entries_per_machine_and_survives_a_bad_file(tmp_path, monkeypatch):
+    from tcement import usercache
+
+    monkeypatch.setenv("TCEMENT_CACHE_DIR", str(tmp_path))
+    assert usercache.get("execution", "a") is None
+    assert usercache.put("execution", "a", {"mode": "serial"}) and usercache.put("execution", "b", 2)
+    assert usercache.get("execution", "a") == {"mode": "serial"} and usercache.get("execution", "b") == 2
+    files = list(tmp_path.glob("execution-*.json"))
+    assert len(files) == 1 and usercache.machine_key() in files[0].name
+    monkeypatch.setattr(usercache, "machine_key", lambda: "another-machine")
+    assert usercache.get("execution", "a") is None  # another machine's timings are not used here
+    files[0].write_text("{not json")
+    monkeypatch.undo()
+    monkeypatch.setenv("TCEMENT_CACHE_DIR", str(tmp_path))
+    assert usercache.load("execution") == {} and usercache.put("execution", "c", 3)
+    assert usercache.get("execution", "c") == 3
