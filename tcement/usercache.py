@@ -30,7 +30,8 @@ def cache_dir() -> Path:
     return Path(base) / "tcement"
 
 
-def _cpu_model() -> str:
+def cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo; the platform's processor string elsewhere)."""
     try:
         with open("/proc/cpuinfo") as fh:
             for line in fh:
@@ -56,7 +57,7 @@ def machine_key() -> str:
         taichi = version("taichi")
     except Exception:
         taichi = "?"
-    text = "|".join([_cpu_model(), str(cores), platform.system(), platform.machine(), __version__, taichi,
+    text = "|".join([cpu_model(), str(cores), platform.system(), platform.machine(), __version__, taichi,
                      str(FORMAT)])
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

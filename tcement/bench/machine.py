@@ -9,16 +9,7 @@ import subprocess
 import time
 from pathlib import Path
 
-
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.lower().startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
+from ..usercache import cpu_model
 
 
 def _version(pkg: str) -> str | None:
@@ -57,7 +48,7 @@ def machine() -> dict:
         mem = None
     from .. import __version__
 
-    return {"date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "cpu": _cpu_model(), "cores": os.cpu_count(),
+    return {"date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "cpu": cpu_model(), "cores": os.cpu_count(),
             "cores_available": affinity, "memory_bytes": mem, "machine": platform.machine(),
             "system": platform.platform(), "python": platform.python_version(), "taichi": _version("taichi"),
             "numpy": _version("numpy"), "tcement": __version__, "git": _git(), "loadavg_start": load,
