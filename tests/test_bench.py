@@ -98,3 +98,25 @@ def test_report_has_the_peers_links_and_vulkan_sections(tmp_path):
     assert "## vs LAMMPS" in text and "| small | 1,600 | f32 | 200.0 M | 1 (serial) | 100.0 M | 2 | 2.00x |" in text
     assert "Damped wall / bare lattice: x1.50" in text and "| links_wall_15603 | 15,603 | 68,964 | auto | serial |" in text
     assert "## Vulkan" in text and "| vulkan_column | 419 | 900 | 54 | lavapipe |" in text
+
+
+def test_report_has_the_whole_runs_section():
+    """``bench runs``: each scene's command against its stepping, its split, the targets, and the
+    warm worker's cells (numbers made up: only the layout and the verdicts are checked)."""
+    from tcement.bench import report as bench_report
+
+    t = {"startup_s": 0.8, "scene_s": 0.05, "compile_s": 0.6, "settle_s": 0.0, "stepping_s": 0.4,
+         "measures_s": 0.05, "outputs_s": 0.1, "plots_s": 0.3}
+    data = {"summary": {"runs": {
+        "column_breaks_in_three": {"command_wall_s": 2.5, "sim_wall_s": 0.45, "fixed_s": 2.05,
+                                   "realtime_factor": 2.1, "target_realtime": 2.0, "timings": t},
+        "wall_hexa": {"command_wall_s": 4.0, "sim_wall_s": 2.1, "fixed_s": 1.9, "realtime_factor": 1.1,
+                      "target_realtime": 1.0, "timings": t}}},
+        "rows": [{"section": "runs", "case": "warm_cell", "cell": 1, "value": 1.03, "status": "ok",
+                  "cell_wall_s": 1.4, "stepping_s": 0.6, "overhead_s": 0.8}]}
+    text = "\n".join(bench_report._runs(data))
+    assert "## Whole runs" in text
+    assert "| column_breaks_in_three | 2.50 | 0.45 | 2.05 | 2.10 | 0.80 | 0.05 | 0.60 | 0.00 | 0.40 | 0.05 | 0.10 | 0.30 | FAIL |" in text
+    assert "| wall_hexa | 4.00 | 2.10 | 1.90 | 1.10 |" in text and text.count("PASS") == 1
+    assert "| 1 | 1.03 | ok | 1.40 | 0.60 | 0.80 |" in text
+    assert bench.build_parser().parse_args(["runs", "--repeats", "2", "--cells", "none"]).cells == "none"

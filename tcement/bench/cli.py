@@ -15,14 +15,17 @@ peak-memory reading):
                scene (broken links and fragments).
 ``scenes``     every paper scene of configs/*.yaml (when tcement.config / tcement.scenes import)
                and the built-in 1,563-mass stand-ins, at their configured step: real-time factor.
-``all``        (default) all four, then the report.
+``runs``       whole ``tcement run`` commands of the paper scenes in fresh processes: wall clock
+               against stepping and its split; then a warm worker's sweep cells in one process.
+``all``        (default) every section above, then the report.
 ``pile``       the 1,563-mass pile with contacts on and off (prints only).
 
 Options (every section): ``--quick`` (small sizes, short times: a smoke run of ~1.5 min),
 ``--seconds S`` (measuring time per throughput case), ``--out DIR`` (default renders/bench),
 ``--no-write``; ``all --skip scaling,...``; per section ``--sizes``, ``--precisions``,
 ``--threads``; ``scaling --collisions off,on``; ``precision --scenes``, ``--duration``;
-``scenes --configs DIR|GLOB``. A full run is about 10-13 minutes on 2 cores.
+``scenes --configs DIR|GLOB``; ``runs --repeats``, ``--scenes``, ``--cells``. A full run is about
+15 minutes on 2 cores.
 
 Writes ``<out>/bench.json`` (machine + one row per measurement; sections run now replace their
 old rows, others are kept), ``<out>/report.md`` (tables, targets next to the measured values)
@@ -39,7 +42,7 @@ import time
 
 from .cases import SCALING
 
-SECTIONS = ("core", "scaling", "precision", "scenes", "links", "peers", "vulkan")
+SECTIONS = ("core", "scaling", "precision", "scenes", "links", "peers", "vulkan", "runs")
 DEFAULT_OUT = os.path.join("renders", "bench")
 
 # What one full run does (and what --quick shrinks it to).
@@ -55,6 +58,8 @@ FULL = {
     "peers": {"sizes": ["small", "large"], "precisions": ["f32", "f64"], "threads": [1, 2], "seconds": 2.0,
               "repeats": 3},
     "vulkan": {"seconds": 3.0},
+    "runs": {"repeats": 3, "scenes": ["column_breaks_in_three", "column_shatters", "wall_hexa", "wall_lego"],
+             "cells": [1.02, 1.03, 1.04, 1.05]},
 }
 QUICK = {
     "core": {"sizes": ["small"], "precisions": ["f32", "f64"], "threads": [2], "seconds": 0.3},
@@ -66,6 +71,7 @@ QUICK = {
     "links": {"seconds": 0.3},
     "peers": {"sizes": ["small"], "precisions": ["f32"], "threads": [1, 2], "seconds": 0.3, "repeats": 1},
     "vulkan": {"seconds": 0.3},
+    "runs": {"repeats": 1, "scenes": ["column_breaks_in_three"], "cells": [1.02, 1.05]},
 }
 
 
@@ -122,6 +128,12 @@ def build_parser():
     pe.add_argument("--repeats", type=int, default=None, help="alternations of the two sides (best of)")
     vk = sub.add_parser("vulkan", help="the medium column on arch=vulkan (lavapipe here: not a speed figure)")
     _common(vk)
+    rn = sub.add_parser("runs", help="whole `tcement run` commands of the paper scenes: wall clock against "
+                                     "stepping, and a warm worker's sweep cells")
+    _common(rn)
+    rn.add_argument("--repeats", type=int, default=None, help="runs of each scene (best of)")
+    rn.add_argument("--scenes", default=None, help="comma list of configs/<name>.yaml")
+    rn.add_argument("--cells", default=None, help="cement.peak_ratio of each warm cell (comma list; 'none': no cells)")
     pp = sub.add_parser("pile", help="1,563-mass pile with contacts on and off (prints only)")
     pp.add_argument("--seconds", type=float, default=3.0)
     pp.add_argument("--precisions", default="f32")
@@ -234,6 +246,16 @@ def main(argv=None) -> int:
             r, n = S.vulkan(a.seconds or c["seconds"])
             rows += r
             notes["vulkan"] = n
+        elif section == "runs":
+            from .runs import runs
+
+            cells = c["cells"]
+            if own and a.cells:
+                cells = [] if a.cells == "none" else _csv(a.cells, float)
+            r, sm = runs(a.repeats if own and a.repeats else c["repeats"],
+                         _csv(a.scenes) if own and a.scenes else c["scenes"], cells)
+            rows += r
+            summary.update(sm)
         print(f"   ({section}: {time.perf_counter() - t0:.0f} s)", flush=True)
     total = time.perf_counter() - t_start
     mach["bench_wall_s"] = total

@@ -256,6 +256,36 @@ def _peers_links_vulkan(data) -> list:
     return L
 
 
+def _runs(data) -> list:
+    """Report section of ``bench runs``: each scene's best command against its stepping, with the
+    split of summary.json's timings, and the warm worker's cells."""
+    best = (data.get("summary") or {}).get("runs") or {}
+    if not best:
+        return []
+    L = ["## Whole runs", "",
+         "`tcement run configs/<scene>.yaml --no-video` in a fresh process, best of the repeats: the command's "
+         "wall clock against `sim_wall_s` (stepping with the per-frame measures); fixed = command - sim_wall "
+         "(target: at most sim_wall); the real-time factor is steps/s x dt (target 2.0 for the columns, 1.0 for "
+         "the walls). Split (s) from summary.json.", ""]
+    keys = ("startup", "scene", "compile", "settle", "stepping", "measures", "outputs", "plots")
+    rows = []
+    for name, v in best.items():
+        t = v.get("timings") or {}
+        ok = v["fixed_s"] <= v["sim_wall_s"] and v["realtime_factor"] >= (v.get("target_realtime") or 0.0)
+        rows.append([name, f"{v['command_wall_s']:.2f}", f"{v['sim_wall_s']:.2f}", f"{v['fixed_s']:.2f}",
+                     f"{v['realtime_factor']:.2f}"] + [_f(t.get(f"{k}_s"), "{:.2f}") for k in keys]
+                    + ["PASS" if ok else "FAIL"])
+    L += _table(["scene", "command s", "sim_wall s", "fixed s", "real-time", *keys, "targets"], rows)
+    cells = [r for r in _ok(_sec(data, "runs")) if r.get("case") == "warm_cell"]
+    if cells:
+        L += ["Warm worker: the medium column's sweep cells one after another in one process (each with its "
+              "still); the first pays the process's compiles. Target: a warm cell at most 1 s over its stepping.", ""]
+        L += _table(["cell", "peak_ratio", "status", "cell wall s", "stepping s", "over stepping s"],
+                    [[r["cell"], r["value"], r["status"], f"{r['cell_wall_s']:.2f}", _f(r.get("stepping_s"), "{:.2f}"),
+                      _f(r.get("overhead_s"), "{:.2f}")] for r in cells])
+    return L
+
+
 def write_report(data, out, plots=()) -> str:
     m = data.get("machine", {})
     L = ["# tcement benchmark", ""]
@@ -378,6 +408,7 @@ def write_report(data, out, plots=()) -> str:
         for n in (secs.get("scenes") or {}).get("notes", []):
             L += [f"Note: {n}", ""]
     L += _peers_links_vulkan(data)
+    L += _runs(data)
     if plots:
         L += ["## Plots", ""] + [f"![{os.path.basename(p)}]({os.path.basename(p)})" for p in plots] + [""]
     text = "\n".join(L)

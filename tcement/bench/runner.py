@@ -29,6 +29,10 @@ def run_spec(spec: dict):
         if spec.get("case"):
             row["case"] = spec["case"]
         return row
+    if kind == "cells":
+        from .runs import warm_cells
+
+        return warm_cells(spec["values"], spec.get("config"))
     if kind == "wp":
         return bc.work_precision(spec["scene"], n_dt=spec["n_dt"], precisions=spec["precisions"],
                                  threads=spec["threads"], duration=spec.get("duration"))
