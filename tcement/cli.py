@@ -148,7 +148,7 @@ def cmd_run(ns) -> int:
             raise _UsageError(f"run --resume continues a run with the options it was started with; "
                               f"{', '.join(clash)} cannot be given with it")
         cfg = load_config(ns.config) if ns.config else None
-        summary = resume(ns.resume, progress=False if ns.quiet else None, cfg=cfg)
+        summary = resume(ns.resume, progress=False if ns.quiet else None, cfg=cfg, background_plots=True)
         _print_summary(ns, summary)
         return 0
     if ns.config is None:
@@ -164,7 +164,8 @@ def cmd_run(ns) -> int:
         frames, video = True, False
     progress = False if ns.quiet else None
     summary = run(cfg, out_dir=ns.out, force=ns.force, render=render, frames=frames, video=video,
-                  still_at=ns.frame, arch=ns.arch, progress=progress, checkpoint_every=ns.checkpoint_every)
+                  still_at=ns.frame, arch=ns.arch, progress=progress, checkpoint_every=ns.checkpoint_every,
+                  background_plots=True)
     _print_summary(ns, summary)
     return 0
 

@@ -124,3 +124,23 @@ def plot_metrics(rows_or_csv_path, out_dir, title: str | None = None) -> dict:
     ax.set_title("Fracture" + suffix, loc="right")
     fracture = _save(fig, out / "fracture.png")
     return {"energy": energy, "fracture": fracture}
+
+
+def serve() -> int:
+    """The body of a plot helper process (:class:`tcement.run.plotter.BackgroundPlots`): import
+    matplotlib now, while the run that started it is still building and stepping, then wait for
+    ``{"rows", "out", "title"}`` as JSON on stdin and write the plots. Exit code 0 when written;
+    1 with one line on stderr otherwise."""
+    import json
+    import sys
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: F401  (the imports are the point)
+    from matplotlib.figure import Figure  # noqa: F401
+
+    try:
+        job = json.load(sys.stdin)
+        plot_metrics(job["rows"], job["out"], title=job.get("title"))
+    except Exception as e:  # noqa: BLE001 (the run falls back to drawing the plots itself)
+        print(f"{type(e).__name__}: {e}", file=sys.stderr)
+        return 1
+    return 0

@@ -77,3 +77,23 @@ def test_metrics_table_errors(tmp_path):
         plot_metrics(tmp_path / "missing.csv", tmp_path)
     c = metrics_columns(rows(3))
     np.testing.assert_allclose(c["total"], c["kinetic"] + c["potential"])
+
+
+def test_a_helper_process_draws_the_same_plots_and_reports_its_failure(tmp_path):
+    """``tcement run``'s plot helper (imports matplotlib while the run steps): the same PNG bytes
+    as drawing in-process; a failure comes back as one line (the run then draws them itself)."""
+    from tcement.run.plotter import BackgroundPlots
+
+    plot_metrics(rows(), tmp_path / "here", title="demo")
+    helper = BackgroundPlots.start()
+    assert helper is not None and helper.send(rows(), tmp_path / "there", "demo")
+    assert helper.wait() is None
+    for name in ("energy.png", "fracture.png"):
+        assert (tmp_path / "there" / "plots" / name).read_bytes() == (tmp_path / "here" / "plots" / name).read_bytes()
+    bad = BackgroundPlots.start()
+    assert bad.send([{"t": 0.0}, {"t": 1.0}], tmp_path / "bad", "demo")  # no energy columns
+    why = bad.wait()
+    assert why is not None and "lacks column" in why and "\n" not in why
+    idle = BackgroundPlots.start()
+    idle.cancel()  # a run that needs no plots stops its helper
+    assert idle.proc.poll() is not None

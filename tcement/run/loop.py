@@ -26,7 +26,7 @@ class RunInterrupted(KeyboardInterrupt):
 def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: bool | None = None,
         video: bool | None = None, still_at: float | None = None, arch: str | None = None,
         progress: bool | None = None, log=None, checkpoint_every: int | None = None,
-        trajectory: bool | None = None) -> dict:
+        trajectory: bool | None = None, background_plots: bool = False) -> dict:
     """Run ``cfg`` headless and write its outputs into ``out_dir`` (default ``renders/<name>/``).
 
     render: False skips rendering altogether; frames / video default to the config's output
@@ -36,7 +36,9 @@ def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: boo
     ``output.trajectory``): write ``trajectory.h5`` frame by frame (see
     :mod:`tcement.run.trajectory`). progress: a tqdm bar
     (default: only when stdout is a terminal). log: one-line messages (default: print to
-    stderr). Returns the summary dict (also written to summary.json). Raises OutputExists,
+    stderr). background_plots: draw the plots in a helper process started with the run, which
+    imports matplotlib on another core meanwhile (``tcement run`` does; a warm process that has
+    matplotlib loaded already draws faster itself). Returns the summary dict (also written to summary.json). Raises OutputExists,
     ConfigError, ValueError (engine), SimulationBlowUp (after writing what was measured),
     RunInterrupted (Ctrl-C / SIGTERM; the checkpoint stays)."""
     from .. import __version__
@@ -62,10 +64,10 @@ def run(cfg, out_dir=None, force: bool = False, render: bool = True, frames: boo
     plan = {"render": bool(render), "frames": frames, "video": video, "still_at": still_at,
             "arch": arch or s.arch, "checkpoint_every": every,
             "trajectory": bool(getattr(o, "trajectory", False) if trajectory is None else trajectory)}
-    return _execute(cfg, out, plan, progress, log, startup=startup)
+    return _execute(cfg, out, plan, progress, log, startup=startup, background_plots=background_plots)
 
 
-def resume(out_dir, progress: bool | None = None, log=None, cfg=None) -> dict:
+def resume(out_dir, progress: bool | None = None, log=None, cfg=None, background_plots: bool = False) -> dict:
     """Continue the run whose outputs are in ``out_dir`` from its last checkpoint, with the
     config, options and backend it was started with. The outputs are those an uninterrupted
     run writes (summary.json differs only in ``RUN_DEPENDENT_KEYS``). ``cfg``: optionally the
@@ -85,10 +87,25 @@ def resume(out_dir, progress: bool | None = None, log=None, cfg=None) -> dict:
     if cfg is not None and dump_config(cfg) != meta["config"]:
         raise ConfigError(f"{getattr(cfg, '_source', '<config>')}: differs from the config of the run in {out} "
                           "(resume without CONFIG, or start a new run)")
-    return _execute(saved, out, meta["plan"], progress, log, checkpoint=(meta, snap, trk), startup=startup)
+    return _execute(saved, out, meta["plan"], progress, log, checkpoint=(meta, snap, trk), startup=startup,
+                    background_plots=background_plots)
 
 
-def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None, startup=None) -> dict:
+def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None, startup=None,
+             background_plots: bool = False) -> dict:
+    plotter = None
+    if background_plots and cfg.output.plots:
+        from .plotter import BackgroundPlots
+
+        plotter = BackgroundPlots.start()
+    try:
+        return _execute_with(cfg, out, plan, progress, log, checkpoint, startup, plotter)
+    finally:
+        if plotter is not None:
+            plotter.cancel()
+
+
+def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup, plotter) -> dict:
     from .. import __version__
     from ..config import dump_config
     from ..scenes import build_scene
@@ -240,6 +257,9 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None, startup
         with T.phase("trajectory"):
             traj.close(complete=error is None)
     t_out = time.perf_counter()
+    want_plots = o.plots and len(rows) > 1
+    if want_plots and plotter is not None and not plotter.send(rows, out, cfg.name):
+        plotter = None
     steps = sim.steps - steps0
     sess_steps = sim.steps - sess_steps0
     stats = sim.stats()
@@ -259,16 +279,18 @@ def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None, startup
     final["time"] = np.array(sim.time)
     _save_npz(out / "state_final.npz", final)
     T.add("outputs", time.perf_counter() - t_out)
-    if o.plots and len(rows) > 1:
-        try:
-            with T.phase("plots"):
-                from ..plots import plot_metrics
+    if want_plots:
+        with T.phase("plots"):
+            why = plotter.wait() if plotter is not None else "no helper"
+            if why is not None:  # drawn here after all
+                try:
+                    from ..plots import plot_metrics
 
-                plot_metrics(rows, out, title=cfg.name)
-        except ImportError:
-            pass
-        except Exception as e:
-            log(f"plots skipped: {type(e).__name__}: {e}")
+                    plot_metrics(rows, out, title=cfg.name)
+                except ImportError:
+                    pass
+                except Exception as e:
+                    log(f"plots skipped: {type(e).__name__}: {e}")
     wall = time.perf_counter() - t_start
     summary = {
         "name": cfg.name,
