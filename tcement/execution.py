@@ -20,18 +20,11 @@ MEASURE_S = 0.03
 
 
 def _snapshot(state) -> dict:
-    return {"X": state.X.to_numpy(), "link_state": state.link_state.to_numpy(),
-            "link_break_step": state.link_break_step.to_numpy(),
-            "link_break_pos": state.link_break_pos.to_numpy(),
-            "blowup": int(state.blowup[None]), "cur": state.cur, "step": state.step}
+    return state.snapshot()
 
 
 def _restore(state, snap: dict) -> None:
-    for name in ("X", "link_state", "link_break_step", "link_break_pos"):
-        getattr(state, name).from_numpy(snap[name])
-    state.blowup[None] = snap["blowup"]
-    state.cur, state.step = snap["cur"], snap["step"]
-    state.invalidate()
+    state.restore(snap)
     state.dirty = True
 
 

@@ -3,9 +3,10 @@
 Model holds per-mass constants (mass, inverse mass, fixed flag, atom id), the links as a table
 and as a CSR adjacency (each mass lists its incident links in increasing link order, with a copy
 of the parameters per entry for locality), and the scene-wide constants (gravity, medium).
-State holds the three rotating position buffers of position Verlet (X(n-1), X(n), X(n+1)),
-the per-link state (cement broken latch, break step and position) and, for damped links, each
-CSR entry's length at X(n-1).
+State holds X(n) (an anchor per mass plus an offset) and the step's displacement
+D(n) = X(n) - X(n-1) of the summed form of position Verlet, double-buffered, the per-link
+state (cement broken latch, break step and position) and, for damped links, each CSR entry's
+length at X(n-1).
 """
 
 from __future__ import annotations
@@ -161,16 +162,38 @@ class Model:
 
 
 class State:
-    """Per-step data: three position buffers (m) rotating as X(n-1), X(n), X(n+1), the step
-    counter, and per-link state: ``link_state`` (0 intact, 1 broken), ``link_break_step`` (-1 while
-    intact) and ``link_break_pos`` (m, midpoint of the two masses when it broke)."""
+    """Per-step data of the summed form of the paper's position Verlet.
+
+    The paper's recurrence ``X(n+1) = 2X(n) - X(n-1) + T^2 F/m`` is kept as two sums,
+    ``D(n+1) = D(n) + T^2 F/m`` and ``X(n+1) = X(n) + D(n+1)``, with ``D(n) = X(n) - X(n-1)`` the
+    step's displacement (m). Both are the same scheme in exact arithmetic; in f32 the summed form
+    rounds T^2 F/m against D, whose size follows the motion, instead of against a position of
+    order one (where a step's gravity, 1e-7 m at T = 1e-4 s, is about one rounding step).
+
+    Positions are stored as ``anchor + offset``: ``anchor`` (m, one per mass) is set by the host
+    whenever it writes positions, and ``offset`` is what the kernels move. A link's vector is
+    computed as ``(anchor_i - anchor_j) + (offset_i - offset_j)``, so its length is as precise
+    as the length itself, not as the masses' distance from the origin.
+
+    Fields: ``anchor`` (n,), ``offset`` and ``disp`` (2, n): buffer ``cur`` holds step n, the
+    other receives step n+1; the step counter; per link ``link_state`` (0 intact, 1 broken),
+    ``link_break_step`` (-1 while intact) and ``link_break_pos`` (m, midpoint of the two masses
+    when it broke); for damped links each CSR entry's length at X(n-1), ``entry_dprev`` (m)."""
+
+    #: Per-step device fields of a state (snapshots and checkpoints carry all of them).
+    FIELDS = ("anchor", "offset", "disp", "link_state", "link_break_step", "link_break_pos", "entry_dprev")
 
     def __init__(self, model: Model, positions: np.ndarray, velocities: np.ndarray, dt: float):
         R = model.real
         fb = ti.FieldsBuilder()
-        # X[b, i]: buffer b (0..2) of mass i; the roles X(n-1), X(n), X(n+1) rotate by index.
-        self.X = ti.Vector.field(3, dtype=R)
-        fb.dense(ti.ij, (3, max(int(model.n), 1))).place(self.X)
+        n = max(int(model.n), 1)
+        self.anchor = ti.Vector.field(3, dtype=R)
+        fb.dense(ti.i, n).place(self.anchor)
+        # offset[b, i], disp[b, i]: buffer b (0, 1) of mass i; the roles n / n+1 swap every step.
+        self.offset = ti.Vector.field(3, dtype=R)
+        self.disp = ti.Vector.field(3, dtype=R)
+        fb.dense(ti.ij, (2, n)).place(self.offset)
+        fb.dense(ti.ij, (2, n)).place(self.disp)
         nl = max(model.nl, 1)
         self.link_state = _field(fb, ti.i32, nl)
         self.link_break_step = _field(fb, ti.i32, nl)
@@ -180,7 +203,8 @@ class State:
         self.blowup = ti.field(ti.i64, shape=())  # smallest step*n + mass that went non-finite
         self._tree = fb.finalize()
         self.n = model.n
-        self.cur = 1  # index in self.x of X(n); X(n-1) is cur-1, X(n+1) is cur+1 (mod 3)
+        self.real_np = np.dtype(np.float32 if model.precision == "f32" else np.float64)
+        self.cur = 0  # buffer of step n; the other one receives step n+1
         self.step = 0
         self.link_break_step.fill(-1)
         self.blowup[None] = np.iinfo(np.int64).max
@@ -188,41 +212,82 @@ class State:
 
     @property
     def b_cur(self) -> int:
-        return self.cur % 3
-
-    @property
-    def b_prev(self) -> int:
-        return (self.cur - 1) % 3
+        return self.cur % 2
 
     def invalidate(self) -> None:
         """The host wrote device fields: forget the copies read back at this step."""
         self._reads = {}
 
-    def _read(self, name: str, field) -> np.ndarray:
-        """One read back of ``field`` per step (every measure of a frame shares it)."""
+    def _read(self, name: str) -> np.ndarray:
+        """One read back of a field per step (every measure of a frame shares it)."""
         reads = getattr(self, "_reads", None)
         if reads is None or reads.get("_at") != (self.step, self.cur):
             reads = self._reads = {"_at": (self.step, self.cur)}
         if name not in reads:
-            reads[name] = field.to_numpy()
+            arr = getattr(self, name).to_numpy()
+            if name in ("offset", "disp"):
+                arr = arr[self.b_cur, : self.n]
+            reads[name] = arr
         return reads[name]
 
     def positions(self) -> np.ndarray:
-        return self._read("X", self.X)[self.b_cur, : self.n].astype(np.float64)
+        """X(n) = anchor + offset, (n, 3) float64, m."""
+        key = "_x"
+        reads = getattr(self, "_reads", None)
+        if reads is not None and reads.get("_at") == (self.step, self.cur) and key in reads:
+            return reads[key].copy()
+        x = self._read("anchor")[: self.n].astype(np.float64) + self._read("offset").astype(np.float64)
+        self._reads[key] = x
+        return x.copy()
+
+    def displacements(self) -> np.ndarray:
+        """D(n) = X(n) - X(n-1), (n, 3) float64, m."""
+        return self._read("disp").astype(np.float64)
 
     def previous_positions(self) -> np.ndarray:
-        return self._read("X", self.X)[self.b_prev, : self.n].astype(np.float64)
+        """X(n-1) = X(n) - D(n), (n, 3) float64, m."""
+        return self.positions() - self.displacements()
 
     def link_states(self, nl: int) -> np.ndarray:
-        return self._read("link_state", self.link_state)[:nl].copy()
+        return self._read("link_state")[:nl].copy()
 
     def set(self, x_now: np.ndarray, x_prev: np.ndarray) -> None:
-        buf = self.X.to_numpy()
-        buf[self.b_cur, : self.n] = x_now
-        buf[self.b_prev, : self.n] = x_prev
-        self.X.from_numpy(buf)
+        """Write X(n) and X(n-1) (m, float64): the anchor becomes X(n) rounded to the model's
+        precision, the offset the rounding residual, and D(n) = X(n) - X(n-1) rounded once."""
+        x_now = np.asarray(x_now, np.float64)
+        disp = x_now - np.asarray(x_prev, np.float64)
+        rt = self.real_np
+        anchor = x_now.astype(rt)
+        shape = (max(self.n, 1), 3)
+        a = np.zeros(shape, rt)
+        a[: self.n] = anchor
+        off = np.zeros((2,) + shape, rt)
+        off[self.b_cur, : self.n] = (x_now - anchor.astype(np.float64)).astype(rt)
+        d = np.zeros((2,) + shape, rt)
+        d[self.b_cur, : self.n] = disp.astype(rt)
+        self.anchor.from_numpy(a)
+        self.offset.from_numpy(off)
+        self.disp.from_numpy(d)
         self.invalidate()
         self.dirty = True  # the solver refreshes entry_dprev and the contact lists first
+
+    def snapshot(self) -> dict:
+        """Every per-step field (numpy, the model's precision), the buffer index, step and
+        blow-up code: what :meth:`restore` needs to continue bit for bit."""
+        out = {name: getattr(self, name).to_numpy() for name in self.FIELDS}
+        out.update(cur=int(self.cur), step=int(self.step), blowup=int(self.blowup[None]))
+        return out
+
+    def restore(self, snap: dict, check=None) -> None:
+        """Load a :meth:`snapshot` (``check(field, array, name)`` may validate each array)."""
+        for name in self.FIELDS:
+            f = getattr(self, name)
+            if check is not None:
+                check(f, snap[name], name)
+            f.from_numpy(np.asarray(snap[name]))
+        self.cur, self.step = int(snap["cur"]), int(snap["step"])
+        self.blowup[None] = int(snap["blowup"])
+        self.invalidate()
 
     def destroy(self) -> None:
         if self._tree is not None:

@@ -161,19 +161,20 @@ class Simulation:
 
     def get_state(self) -> dict:
         """Every per-step quantity of the run as numpy arrays, in the model's own precision:
-        the three position buffers and which one is X(n), the step counter, the per-link latch,
-        break step and break position, the blow-up flag, and the collision grid and neighbour
-        lists with their counters. :meth:`set_state` on a simulation built the same way (same
-        :meth:`fingerprint`) continues bit for bit as if it had never stopped."""
+        the state's fields (:attr:`State.FIELDS`: anchors, offsets and displacements of the
+        summed Verlet, the per-link latch, break step and break position, the damped links'
+        previous lengths), which buffer holds step n, the step counter, the blow-up flag, and
+        the collision grid and neighbour lists with their counters. :meth:`set_state` on a
+        simulation built the same way (same :meth:`fingerprint`) continues bit for bit as if it
+        had never stopped."""
         self._check_alive()
         S = self.state
-        out = {"fingerprint": np.array(self.fingerprint()), "n": np.array(self.model.n),
-               "nl": np.array(self.model.nl), "cur": np.array(S.cur), "step": np.array(S.step),
-               "X": S.X.to_numpy(), "link_state": S.link_state.to_numpy(),
-               "link_break_step": S.link_break_step.to_numpy(), "link_break_pos": S.link_break_pos.to_numpy(),
-               "blowup": np.array(int(S.blowup[None]), dtype=np.int64)}
         self.solver._prepare()  # entry_dprev and the contact lists current
-        out["entry_dprev"] = S.entry_dprev.to_numpy()
+        out = {"fingerprint": np.array(self.fingerprint()), "n": np.array(self.model.n),
+               "nl": np.array(self.model.nl)}
+        snap = S.snapshot()
+        for k, v in snap.items():
+            out[k] = np.array(v, dtype=np.int64) if k == "blowup" else np.asarray(v)
         env = self.solver.env
         if env is not None:
             out["env.capacity"] = np.array(env.capacity)
@@ -187,7 +188,7 @@ class Simulation:
 
     def set_state(self, snap: dict) -> None:
         """Restore a snapshot from :meth:`get_state` (see there). Raises ValueError when it was
-        taken from another scene, precision or time step."""
+        taken from another scene, precision or time step, or by another version of tcement."""
         self._check_alive()
         try:
             fp = str(np.asarray(snap["fingerprint"]))
@@ -201,8 +202,7 @@ class Simulation:
         has_env = "env.capacity" in snap
         if has_env != (env is not None):
             raise ValueError("the snapshot's environment (ground, contacts, anchors) does not match this scene")
-        missing = [k for k in ("X", "cur", "step", "blowup", "link_state", "link_break_step", "link_break_pos",
-                               "entry_dprev") if k not in snap]
+        missing = [k for k in ("cur", "step", "blowup") + State.FIELDS if k not in snap]
         if missing:
             raise ValueError(f"the snapshot lacks {', '.join(missing)}: it was written by another version of "
                              "tcement")
@@ -213,27 +213,24 @@ class Simulation:
                 self.solver.regrow(cap, lcap)
                 env = self.solver.env
 
-        def load(field, arr, name):
+        def check(field, arr, name):
             arr = np.asarray(arr)
             shape, dtype = field_layout(field)
             if arr.shape != shape or arr.dtype != dtype:
                 raise ValueError(f"snapshot field {name}: {arr.dtype}{list(arr.shape)} does not match "
                                  f"{dtype}{list(shape)}")
-            field.from_numpy(arr)
 
-        for name in ("X", "link_state", "link_break_step", "link_break_pos", "entry_dprev"):
-            load(getattr(S, name), snap[name], name)
-        S.cur = int(snap["cur"])
-        S.step = int(snap["step"])
-        S.blowup[None] = int(snap["blowup"])
+        for name in State.FIELDS:  # all checked before any is written
+            check(getattr(S, name), snap[name], name)
+        S.restore({k: snap[k] for k in ("cur", "step", "blowup") + State.FIELDS})
         S.dirty = False  # entry_dprev and the contact grid come from the snapshot
-        S.invalidate()
         if env is not None:
             grid = env.contacts
             for name in self.ENV_STATE_FIELDS if grid is not None else ():
                 if f"env.{name}" not in snap:
                     raise ValueError(f"the snapshot lacks env.{name}: it was written by another version of tcement")
-                load(getattr(grid, name), snap[f"env.{name}"], f"env.{name}")
+                check(getattr(grid, name), snap[f"env.{name}"], f"env.{name}")
+                getattr(grid, name).from_numpy(np.asarray(snap[f"env.{name}"]))
             for name in self.ENV_STATE_COUNTERS:
                 setattr(env, name, int(snap[f"env.{name}"]))
 
@@ -249,8 +246,9 @@ class Simulation:
         return self.state.previous_positions()
 
     def velocities(self) -> np.ndarray:
-        """Backward-difference velocity ``(X(n) - X(n-1)) / T``, (N, 3) float64, m/s."""
-        return (self.positions() - self.previous_positions()) / self.dt
+        """Backward-difference velocity ``(X(n) - X(n-1)) / T = D(n) / T``, (N, 3) float64, m/s."""
+        self._check_alive()
+        return self.state.displacements() / self.dt
 
     def set_velocities(self, v) -> None:
         """Set velocities (m/s) by moving X(n-1) = X(n) - v T. Fixed masses stay at rest."""
@@ -289,7 +287,7 @@ class Simulation:
         potential, total and the parts: links, gravity and the environment's terms."""
         x = self.positions()
         xp = self.previous_positions()
-        v = (x - xp) / self.dt
+        v = self.velocities()
         m = self.model.np["mass"]
         mobile = ~self.model.np["fixed"]
         kin = 0.5 * float(np.sum(m[mobile] * np.einsum("ij,ij->i", v[mobile], v[mobile])))

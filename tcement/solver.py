@@ -1,4 +1,9 @@
-"""Solver: advances a State by the paper's position Verlet, ``X(n+1) = 2X(n) - X(n-1) + T^2 F/m``.
+"""Solver: advances a State by the paper's position Verlet, ``X(n+1) = 2X(n) - X(n-1) + T^2 F/m``,
+written in its summed form: ``D(n+1) = D(n) + T^2 F/m``, ``X(n+1) = X(n) + D(n+1)`` with
+``D(n) = X(n) - X(n-1)`` kept as state (the same recurrence in exact arithmetic; in f32 the
+gravity of a step is no longer lost against the size of a position, see :class:`State`).
+Positions are an anchor per mass plus an offset that the kernels move; link vectors are
+``(anchor_i - anchor_j) + (offset_i - offset_j)``.
 
 Forces are gathered, never scattered: each mass walks its CSR list of incident links in a fixed
 order and evaluates every link itself from its neighbours' positions (each link is evaluated
@@ -7,7 +12,7 @@ identically). No float atomics, so results are bit-identical run to run, across 
 between the two ways of executing a step:
 
 * ``serial``: one kernel launch runs many steps as plain loops on one thread (a runtime loop over
-  steps, the three position buffers rotating by index). No thread-pool dispatch at all: on a CPU
+  steps, the two state buffers swapping by index). No thread-pool dispatch at all: on a CPU
   a parallel loop has a fixed cost of tens of microseconds, more than a whole step of a small
   scene.
 * ``parallel``: ``fused`` steps per launch (a static unroll), each step one parallel loop over
@@ -137,11 +142,11 @@ class Solver:
                                                    M.link_dbreak, M.link_dfree)
         lstate, lstep, lpos = S.link_state, S.link_break_step, S.link_break_pos
         dprev = S.entry_dprev
-        X = S.X
+        A, U, D = S.anchor, S.offset, S.disp
         blowup = S.blowup
 
         @ti.func
-        def link_scalar(e, t, d, dp, xi, xj, step, inv_T):
+        def link_scalar(e, t, d, dp, i, j, bc, step, inv_T):
             """Scalar force (> 0 repulsive) of CSR entry e at distance d (d(n-1) = dp)."""
             fs = ti.cast(0.0, R)
             if ti.static(has_ve):
@@ -168,7 +173,7 @@ class Solver:
                             # Zone 4 reached: latch for ever (both ends write the same values).
                             lstate[l] = 1
                             lstep[l] = step
-                            lpos[l] = 0.5 * (xi + xj)
+                            lpos[l] = 0.5 * ((A[i] + U[bc, i]) + (A[j] + U[bc, j]))
                         elif d >= c_dbreak[l]:
                             fs = c_kr[l] * ti.min(d - c_dbreak[l], c_dfree[l] - d)
                         else:
@@ -184,22 +189,24 @@ class Solver:
             return fs
 
         @ti.func
-        def mass_step(i, bp, bc, bn, step):
-            """X(n+1) of mass i from X(n) (buffer bc) and X(n-1) (bp) into buffer bn."""
+        def mass_step(i, bc, bn, step):
+            """Step n+1 of mass i from step n (buffer bc) into buffer bn."""
             cT2, cinvT = consts[1], consts[2]
             g_vec = ti.Vector([consts[3], consts[4], consts[5]])
             cmed = consts[6]
-            xi = X[bc, i]
+            ai = A[i]
+            ui = U[bc, i]
             if mass_fixed[i] != 0:
-                X[bn, i] = xi
+                U[bn, i] = ui
+                D[bn, i] = ti.Vector([0.0, 0.0, 0.0], dt=R)
             else:
-                xpi = X[bp, i]
+                di = D[bc, i]
+                xi = ai + ui
                 f = ti.Vector([0.0, 0.0, 0.0], dt=R)
                 if ti.static(has_links):
                     for e in range(start[i], start[i + 1]):
                         j = e_nbr[e]
-                        xj = X[bc, j]
-                        dx = xi - xj
+                        dx = (ai - A[j]) + (ui - U[bc, j])
                         d = ti.sqrt(dx.dot(dx))
                         dp = ti.cast(0.0, R)
                         if ti.static(has_damp):
@@ -209,21 +216,24 @@ class Solver:
                         t = single_code
                         if ti.static(not single_type):
                             t = e_type[e]
-                        fs = link_scalar(e, t, d, dp, xi, xj, step, cinvT)
+                        fs = link_scalar(e, t, d, dp, i, j, bc, step, cinvT)
                         if d > 0.0:
                             f += (fs / d) * dx
                 fn = ti.cast(0.0, R)
                 if ti.static(has_env):
-                    fe = env_force(i, xi, xpi, bc, bp, step)
+                    fe = env_force(i, xi, di, bc, step)
                     f += ti.Vector([fe[0], fe[1], fe[2]])
                     fn = fe[3]
                 acc = f * mass_inv[i] + g_vec
                 if ti.static(has_med):
-                    acc -= (cmed * cinvT * mass_inv[i]) * (xi - xpi)
-                xnew = 2.0 * xi - xpi + cT2 * acc
+                    acc -= (cmed * cinvT * mass_inv[i]) * di
+                dnew = di + cT2 * acc
                 if ti.static(has_env):
-                    xnew = env_finish(i, xi, xnew, fn, cT2)
-                X[bn, i] = xnew
+                    dnew = env_finish(i, ai + ui, dnew, fn, cT2)
+                unew = ui + dnew
+                U[bn, i] = unew
+                D[bn, i] = dnew
+                xnew = ai + unew
                 if not (xnew.dot(xnew) < lim2):
                     ti.atomic_min(blowup[None], ti.cast(step, ti.i64) * n + i)
 
@@ -235,12 +245,13 @@ class Solver:
             return h
 
         @ti.kernel
-        def init_dprev(bp: ti.i32):
-            """Every damped entry's length at X(n-1) (after the host set the positions)."""
+        def init_dprev(bc: ti.i32):
+            """Every damped entry's length at X(n-1) = X(n) - D(n) (after the host set the state)."""
             for i in range(n):
                 for e in range(start[i], start[i + 1]):
                     if e_z[e] != 0.0:
-                        dx = X[bp, i] - X[bp, e_nbr[e]]
+                        j = e_nbr[e]
+                        dx = (A[i] - A[j]) + ((U[bc, i] - D[bc, i]) - (U[bc, j] - D[bc, j]))
                         dprev[e] = ti.sqrt(dx.dot(dx))
 
         self._init_dprev = init_dprev if has_damp and has_links else None
@@ -259,15 +270,14 @@ class Solver:
                 while s < nsteps:
                     if not going(step0 + s):
                         break
-                    bp = (b0 + s) % 3
-                    bc = (b0 + s + 1) % 3
-                    bn = (b0 + s + 2) % 3
+                    bc = (b0 + s) % 2
+                    bn = 1 - bc
                     if ti.static(has_env):
                         prestep(bc, True, s)
                     if halted():
                         break
                     for i in range(n):
-                        mass_step(i, bp, bc, bn, step0 + s)
+                        mass_step(i, bc, bn, step0 + s)
                     s += 1
                 return s
 
@@ -280,12 +290,12 @@ class Solver:
                 """``count`` (<= fused) steps, each a parallel loop; returns 1 when a grid overflow
                 stopped it (the steps done are then in the grid's STEPS_DONE flag)."""
                 for s in ti.static(range(fused)):
-                    bp, bc, bn = (b0 + s) % 3, (b0 + s + 1) % 3, (b0 + s + 2) % 3
+                    bc, bn = (b0 + s) % 2, (b0 + s + 1) % 2
                     if ti.static(has_env):
                         prestep(bc, s < count and going(step0 + s), s)
                     for i in range(n):
                         if s < count and not halted() and going(step0 + s):
-                            mass_step(i, bp, bc, bn, step0 + s)
+                            mass_step(i, bc, bn, step0 + s)
                 out = 0
                 if ti.static(has_contacts):
                     out = flags[OVERFLOW]
@@ -305,7 +315,7 @@ class Solver:
         S = self.state
         if S.dirty:
             if self._init_dprev is not None:
-                self._init_dprev(S.b_prev)
+                self._init_dprev(S.b_cur)
             if self.contacts is not None:
                 self.contacts.request_rebuild()
             S.dirty = False
@@ -316,14 +326,14 @@ class Solver:
         S = self.state
         if self.execution == "serial":
             self.launches["serial"] += 1
-            done = int(self._advance(S.b_prev, S.step, k))
+            done = int(self._advance(S.b_cur, S.step, k))
             overflow = 0
             if done < k and int(S.blowup[None]) == NO_BLOWUP:
                 from .environment.contacts import OVERFLOW
                 overflow = int(self.contacts.flags[OVERFLOW])
         else:
             self.launches["fused"] += 1
-            overflow = int(self._advance(S.b_prev, S.step, k))
+            overflow = int(self._advance(S.b_cur, S.step, k))
             done = k
             if overflow:
                 from .environment.contacts import STEPS_DONE
@@ -331,7 +341,7 @@ class Solver:
             code = int(S.blowup[None])
             if code != NO_BLOWUP:  # like the serial loop: stop after the step that blew up
                 done = max(0, min(done, code // self.model.n - S.step + 1))
-        S.cur = (S.cur + done) % 3
+        S.cur = (S.cur + done) % 2
         S.step += done
         if overflow:
             self._grow_grid(overflow)

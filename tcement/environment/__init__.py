@@ -37,9 +37,10 @@ class Environment:
 
         ``prestep(bc, active, sidx)`` before a step's forces (``active``: the step runs; ``sidx``
         its index in the launch) (the contact lists' rebuild when one is due);
-        ``env_force(i, xi, xpi, bc, bp, step) -> (fx, fy, fz, f_normal)`` N on mass i;
-        ``env_finish(i, xi, xnew, fn, T2) -> xnew``: dry friction on the prediction, and the
-        check that triggers the next rebuild."""
+        ``env_force(i, xi, di, bc, step) -> (fx, fy, fz, f_normal)`` N on mass i from its X(n)
+        and D(n) = X(n) - X(n-1);
+        ``env_finish(i, xi, dnew, fn, T2) -> dnew``: dry friction on the predicted displacement
+        D(n+1), and the check (on X(n+1) = xi + dnew) that triggers the next rebuild."""
         import taichi as ti
 
         R = self.model.real
@@ -57,20 +58,20 @@ class Environment:
                 rebuild(bc, active, sidx)
 
         @ti.func
-        def env_force(i, xi, xpi, bc, bp, step):
+        def env_force(i, xi, di, bc, step):
             out = ti.Vector([0.0, 0.0, 0.0, 0.0], dt=R)
             if ti.static(has_sup):
-                out = sup_force(i, xi, xpi)
+                out = sup_force(i, xi, di)
             if ti.static(has_contacts):
-                fc = contact_force(i, xi, xpi, bc, bp, step)
+                fc = contact_force(i, di, bc, step)
                 out += ti.Vector([fc[0], fc[1], fc[2], 0.0])
             return out
 
         @ti.func
-        def env_finish(i, xi, xnew, fn, T2):
-            out = friction(i, xi, xnew, fn, T2)
+        def env_finish(i, xi, dnew, fn, T2):
+            out = friction(i, dnew, fn, T2)
             if ti.static(has_contacts):
-                check_moved(i, out)
+                check_moved(i, xi + out)
             return out
 
         return prestep, env_force, env_finish

@@ -157,7 +157,7 @@ class ContactGrid:
         it under a top-level ``if``: a CPU rebuild is rare and this avoids paying a thread-pool
         dispatch for each of its loops at every step); otherwise each loop is a parallel loop
         whose body checks the flag (GPUs).
-        ``force(i, xi, xpi, bc, bp, step)``: the contact force on mass i (N); a big mass in
+        ``force(i, di, bc, step)``: the contact force on mass i (N); a big mass in
         contact records ``step`` in ``first_contact`` (the impact, found without a read back).
         ``check_moved(i, xnew)``: raise NEED_REBUILD when mass i ends the step more than half the
         skin away from where the lists were built.
@@ -176,7 +176,7 @@ class ContactGrid:
         atom = M.mass_atom
         start, e_nbr, e_type, e_link = M.csr_start, M.entry_nbr, M.entry_type, M.entry_link
         lstate = S.link_state
-        X = S.X
+        A, U, D = S.anchor, S.offset, S.disp
         has_cement = M.has_cement
         damped = self.params_law.damping > 0
         brute = self.params_law.broad_phase == "brute"
@@ -190,6 +190,16 @@ class ContactGrid:
             cz = ti.cast(ti.floor((p[2] - params[6]) * inv), ti.i32)
             return ti.Vector([ti.max(0, ti.min(nx - 1, cx)), ti.max(0, ti.min(ny - 1, cy)),
                               ti.max(0, ti.min(nz - 1, cz))])
+
+        @ti.func
+        def pos(i, b):
+            """X of mass i in state buffer b (anchor + offset), m."""
+            return A[i] + U[b, i]
+
+        @ti.func
+        def rel(i, j, b):
+            """X_i - X_j in buffer b, as precise as the distance itself."""
+            return (A[i] - A[j]) + (U[b, i] - U[b, j])
 
         @ti.func
         def sort_slice(arr: ti.template(), base, m):
@@ -221,9 +231,9 @@ class ContactGrid:
                     cell_count[c] = 0
             for i in range(n):
                 if on(active):
-                    build_pos[i] = X[bx, i]
+                    build_pos[i] = pos(i, bx)
                     if collide[i] != 0 and is_big[i] == 0:
-                        cc = cell_of(X[bx, i])
+                        cc = cell_of(build_pos[i])
                         c = (cc[0] * ny + cc[1]) * nz + cc[2]
                         slot = ti.atomic_add(cell_count[c], 1)
                         if slot < cap:
@@ -238,8 +248,7 @@ class ContactGrid:
                 if on(active):
                     cnt = 0
                     if collide[i] != 0 and is_big[i] == 0:
-                        xi = X[bx, i]
-                        cc = cell_of(xi)
+                        cc = cell_of(build_pos[i])
                         ai = atom[i]
                         for o in range(27):
                             qx, qy, qz = cc[0] + o // 9 - 1, cc[1] + (o // 3) % 3 - 1, cc[2] + o % 3 - 1
@@ -249,7 +258,7 @@ class ContactGrid:
                                 for s in range(m):
                                     j = cell_items[c * cap + s]
                                     if j != i and atom[j] != ai:
-                                        dx = xi - X[bx, j]
+                                        dx = rel(i, j, bx)
                                         rr = radius[i] + radius[j] + params[7]
                                         if dx.dot(dx) < rr * rr:
                                             if cnt < ncap:
@@ -295,11 +304,11 @@ class ContactGrid:
             return held
 
         @ti.func
-        def is_contact(i, j, xi, bc):
+        def is_contact(i, j, bc):
             """True when j touches i: other atom, closer than r_i + r_j, no intact cement."""
             ok = False
             if j != i and atom[j] != atom[i] and collide[j] != 0:
-                dx = xi - X[bc, j]
+                dx = rel(i, j, bc)
                 rr = radius[i] + radius[j]
                 if dx.dot(dx) < rr * rr:
                     ok = True
@@ -308,10 +317,10 @@ class ContactGrid:
             return ok
 
         @ti.func
-        def is_listed_contact(i, a, j, xi, bc):
+        def is_listed_contact(i, a, j, bc):
             """is_contact for entry a of i's list (another atom's collider by construction), with
             the joining cement link looked up at the list's build."""
-            dx = xi - X[bc, j]
+            dx = rel(i, j, bc)
             rr = radius[i] + radius[j]
             ok = dx.dot(dx) < rr * rr
             if ti.static(has_cement):
@@ -324,13 +333,14 @@ class ContactGrid:
             return ok
 
         @ti.func
-        def pair_force(i, j, xi, xpi, bc, bp):
-            dx = xi - X[bc, j]
+        def pair_force(i, j, di, bc):
+            """Force on i from its contact with j (N); di = D(n) of i."""
+            dx = rel(i, j, bc)
             d = ti.sqrt(dx.dot(dx))
             rr = radius[i] + radius[j]
             fs = params[0] * (rr - d)
             if ti.static(damped):
-                dpx = xpi - X[bp, j]
+                dpx = dx - (di - D[bc, j])  # X_i(n-1) - X_j(n-1)
                 fs -= params[1] * (d - ti.sqrt(dpx.dot(dpx))) * params[8]
             out = ti.Vector([0.0, 0.0, 0.0], dt=R)
             if d > 0.0:
@@ -338,7 +348,7 @@ class ContactGrid:
             return out
 
         @ti.func
-        def force(i, xi, xpi, bc, bp, step):
+        def force(i, di, bc, step):
             f = ti.Vector([0.0, 0.0, 0.0], dt=R)
             if collide[i] != 0:
                 # Summed in increasing index order of the other mass (the list is sorted), so
@@ -346,13 +356,13 @@ class ContactGrid:
                 # (the bob) are checked every step.
                 if ti.static(brute):
                     for j in range(n):
-                        if is_contact(i, j, xi, bc):
-                            f += pair_force(i, j, xi, xpi, bc, bp)
+                        if is_contact(i, j, bc):
+                            f += pair_force(i, j, di, bc)
                 elif is_big[i] != 0:
                     touched = False
                     for j in range(n):
-                        if is_contact(i, j, xi, bc):
-                            f += pair_force(i, j, xi, xpi, bc, bp)
+                        if is_contact(i, j, bc):
+                            f += pair_force(i, j, di, bc)
                             touched = True
                     if touched and step < first_contact[i]:
                         first_contact[i] = step
@@ -360,12 +370,12 @@ class ContactGrid:
                     base = i * ncap
                     for a in range(nbr_count[i]):
                         j = nbr_list[base + a]
-                        if is_listed_contact(i, base + a, j, xi, bc):
-                            f += pair_force(i, j, xi, xpi, bc, bp)
+                        if is_listed_contact(i, base + a, j, bc):
+                            f += pair_force(i, j, di, bc)
                     for bb in range(nbig):
                         j = big_list[bb]
-                        if is_contact(i, j, xi, bc):
-                            f += pair_force(i, j, xi, xpi, bc, bp)
+                        if is_contact(i, j, bc):
+                            f += pair_force(i, j, di, bc)
             return f
 
         @ti.func

@@ -75,8 +75,9 @@ class Supports:
             self._tree = None
 
     def make_funcs(self):
-        """(force, friction) Taichi funcs: ``force(i, xi, xpi) -> (fx, fy, fz, f_normal)`` N and
-        ``friction(i, xi, xnew, fn, T2) -> xnew`` with the friction applied to the prediction."""
+        """(force, friction) Taichi funcs: ``force(i, xi, di) -> (fx, fy, fz, f_normal)`` N from
+        X(n) and D(n) = X(n) - X(n-1) of mass i, and ``friction(i, dnew, fn, T2) -> dnew`` with
+        the friction applied to the predicted displacement D(n+1)."""
         R = self.model.real
         params, gradius = self.params, self.ground_radius
         ak, az, apos = self.anchor_k, self.anchor_z, self.anchor_pos
@@ -84,36 +85,36 @@ class Supports:
         mass_inv = self.model.mass_inv
 
         @ti.func
-        def force(i, xi, xpi):
+        def force(i, xi, di):
             f = ti.Vector([0.0, 0.0, 0.0], dt=R)
             fn = ti.cast(0.0, R)
             inv_t = params[5]
             if ti.static(has_ground):
                 h = xi[2] - (params[0] + gradius[i])
                 if h < 0.0:
-                    vz = (xi[2] - xpi[2]) * inv_t
+                    vz = di[2] * inv_t
                     fn = ti.max(-params[1] * h - params[2] * vz, 0.0)
                     f[2] += fn
             if ti.static(has_anchor):
-                f += -ak[i] * (xi - apos[i]) - az[i] * (xi - xpi) * inv_t
+                f += -ak[i] * (xi - apos[i]) - az[i] * di * inv_t
             return ti.Vector([f[0], f[1], f[2], fn])
 
         @ti.func
-        def friction(i, xi, xnew, fn, T2):
-            out = xnew
+        def friction(i, dnew, fn, T2):
+            out = dnew
             if ti.static(has_friction):
                 if fn > 0.0:
-                    tx = xnew[0] - xi[0]
-                    ty = xnew[1] - xi[1]
+                    tx = dnew[0]
+                    ty = dnew[1]
                     tn = ti.sqrt(tx * tx + ty * ty)
                     need = tn / (T2 * mass_inv[i])  # tangential force that stops it this step
                     if need <= params[3] * fn:
-                        out[0] = xi[0]
-                        out[1] = xi[1]
+                        out[0] = 0.0
+                        out[1] = 0.0
                     else:
                         s = params[4] * fn * mass_inv[i] * T2 / tn
-                        out[0] = xnew[0] - s * tx
-                        out[1] = xnew[1] - s * ty
+                        out[0] = dnew[0] - s * tx
+                        out[1] = dnew[1] - s * ty
             return out
 
         return force, friction

@@ -23,7 +23,7 @@ RUN_DEPENDENT_KEYS = ("build_time_s", "sim_wall_s", "wall_time_s", "steps_per_s"
 
 CHECKPOINT_DIR = "checkpoint"
 CHECKPOINT_FILE = "state.npz"
-CHECKPOINT_VERSION = 2  # 2: damped-link lengths and the device-side contact grid state
+CHECKPOINT_VERSION = 3  # 2: damped-link lengths and the contact grid; 3: summed Verlet (anchor, offset, D)
 
 
 class OutputExists(FileExistsError):
@@ -149,8 +149,8 @@ def load_checkpoint(out_dir) -> tuple[dict, dict, dict]:
     except Exception as e:
         raise NoCheckpoint(f"{path}: unreadable checkpoint ({type(e).__name__}: {e})") from None
     if meta.get("version") != CHECKPOINT_VERSION:
-        raise NoCheckpoint(f"{path}: checkpoint format {meta.get('version')!r}, this tcement reads "
-                           f"{CHECKPOINT_VERSION}")
+        raise NoCheckpoint(f"{path}: checkpoint format {meta.get('version')!r} was written by another version of "
+                           f"tcement (this one reads format {CHECKPOINT_VERSION}); start the run again with --force")
     sim = {k[4:]: v for k, v in data.items() if k.startswith("sim.")}
     trk = {k[4:]: v for k, v in data.items() if k.startswith("trk.")}
     return meta, sim, trk
