@@ -117,7 +117,9 @@ def hard_cases(precisions=("f32", "f64"), steps=(1e-4, 5e-5, 2.5e-5),
             b, info, x64, _, n = got["f64"]
             for p in precisions:
                 _, _, x, wall, _ = got[p]
-                base = {"case": case, "precision": p, "dt": dt, "steps_per_s": n / max(wall, 1e-9)}
+                sps = n / max(wall, 1e-9)
+                base = {"case": case, "precision": p, "dt": dt, "steps_per_s": sps, "masses": b.mass_count,
+                        "links": b.link_count, "threads": 1, "link_steps_per_s": sps * b.link_count}
                 if case == "fall":
                     ids = info["masses"]
                     fell, fell64 = np.asarray(HEIGHTS) - x[ids, 2], np.asarray(HEIGHTS) - x64[ids, 2]

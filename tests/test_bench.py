@@ -120,3 +120,20 @@ def test_report_has_the_whole_runs_section():
     assert "| wall_hexa | 4.00 | 2.10 | 1.90 | 1.10 |" in text and text.count("PASS") == 1
     assert "| 1 | 1.03 | ok | 1.40 | 0.60 | 0.80 |" in text
     assert bench.build_parser().parse_args(["runs", "--repeats", "2", "--cells", "none"]).cells == "none"
+
+
+def test_precision_hard_cases_rows_and_report(tmp_path):
+    """`bench precision`'s hard cases: one row per case detail with f32's error beside f64's (0
+    against itself), and their table in the report."""
+    from tcement.accuracy import HEIGHTS, hard_cases
+
+    rows = hard_cases(precisions=("f32", "f64"), steps=(1e-4,), cases=("fall", "oscillator"))
+    falls = [r for r in rows if r["case"] == "fall"]
+    assert len(falls) == 2 * len(HEIGHTS)
+    assert all(abs(r["error"]) < 5e-3 for r in rows if r["precision"] == "f32")
+    assert all(r["error"] == 0.0 for r in rows if r["precision"] == "f64")
+    for r in rows:
+        r.update(section="precision", scene="hard", role="hard")
+    merge_and_write(str(tmp_path), rows, ["precision"], {}, {}, True, machine())
+    report = (tmp_path / "report.md").read_text()
+    assert "### hard: f32 against f64" in report and "1 mm at 10 m" in report and "from 10 m" in report

@@ -50,7 +50,7 @@ FULL = {
     "core": {"sizes": ["small", "large"], "precisions": ["f32", "f64"], "threads": [1, 2], "seconds": 2.0},
     "scaling": {"sizes": list(SCALING), "precisions": ["f32", "f64"], "threads": [1, 2],
                 "collisions": [False, True], "seconds": 1.5},
-    "precision": {"scenes": ["elastic", "fracture"], "n_dt": {"elastic": 5, "fracture": 4},
+    "precision": {"scenes": ["hard", "elastic", "fracture"], "n_dt": {"elastic": 5, "fracture": 4},
                   "precisions": ["f32", "f64"], "threads": 2, "durations": {}},
     "scenes": {"seconds": 3.0, "standins": ["hexwall_standin_1563", "pile_1563_contacts", "pile_1563_nocontacts"],
                "overrides": []},
@@ -65,7 +65,7 @@ QUICK = {
     "core": {"sizes": ["small"], "precisions": ["f32", "f64"], "threads": [2], "seconds": 0.3},
     "scaling": {"sizes": ["1e3", "1e4"], "precisions": ["f32"], "threads": [2], "collisions": [False, True],
                 "seconds": 0.3},
-    "precision": {"scenes": ["elastic", "fracture"], "n_dt": 3, "precisions": ["f32", "f64"], "threads": 2,
+    "precision": {"scenes": ["hard", "elastic", "fracture"], "n_dt": 3, "precisions": ["f32", "f64"], "threads": 2,
                   "durations": {"elastic": 0.05, "fracture": 0.02}, "fracture_precisions": ["f64"]},
     "scenes": {"seconds": 0.3, "standins": ["hexwall_standin_1563"], "overrides": ["simulation.settle_time=0"]},
     "links": {"seconds": 0.3},
@@ -109,7 +109,7 @@ def build_parser():
     s.add_argument("--collisions", default=None, help="off,on")
     w = sub.add_parser("precision", help="work-precision: wall time against error for each step size")
     _common(w)
-    w.add_argument("--scenes", default=None, help="elastic,fracture")
+    w.add_argument("--scenes", default=None, help="hard,elastic,fracture")
     w.add_argument("--sizes", type=int, default=None, help="number of step sizes (bound / 2^k)")
     w.add_argument("--precisions", default=None)
     w.add_argument("--threads", type=int, default=None)

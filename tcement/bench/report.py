@@ -160,7 +160,7 @@ def write_plots(data, out) -> list:
         p = os.path.join(out, "scaling.png")
         fig.savefig(p, dpi=110, bbox_inches="tight")
         written.append(p)
-    wp = _ok(_sec(data, "precision"))
+    wp = [r for r in _ok(_sec(data, "precision")) if r.get("role") != "hard"]
     scenes = sorted({r["scene"] for r in wp})
     if scenes:
         fig = Figure(figsize=(6 * len(scenes), 8), layout="constrained")
@@ -366,7 +366,19 @@ def write_report(data, out, plots=()) -> str:
               "These scenes are small (about 100-200 masses): their wall time is mostly per-launch and per-step "
               "overhead (and, in the fracture scene, the single-step launches and grid rebuilds that a fast "
               "projectile forces), not link throughput.", ""]
-        for scene in sorted({r["scene"] for r in _ok(wp)}):
+        hard = [r for r in _ok(wp) if r.get("role") == "hard"]
+        if hard:
+            L += ["### hard: f32 against f64 where position Verlet is fragile", "",
+                  "The cases of `tcement.accuracy` (each its own small scene, serial, stepping timed alone): 0.1 s "
+                  "falls from rest, pendulums (0.5 m rod, 5 kg bob, 60 degrees) 0.2 s after release, a 1 mm "
+                  "oscillation 10 m from the origin over 2 s, a cube resting on the ground bumper (its sink "
+                  "against m g / k). Error: a fraction of the reference named in the row; f64's own row shows "
+                  "what is left at that step when f64 is compared with itself (0) or with the closed form.", ""]
+            L += _table(["case", "detail", "precision", "dt (s)", "error", "relative to", "steps/s"],
+                        [[r["case"], r["detail"], r["precision"], f"{r['dt']:.3g}", f"{r['error']:+.2e}",
+                          r["reference"], f"{r['steps_per_s']:.0f}"]
+                         for r in sorted(hard, key=lambda r: (r["case"], r["detail"], r["precision"], -r["dt"]))])
+        for scene in sorted({r["scene"] for r in _ok(wp) if r.get("role") != "hard"}):
             rs = [r for r in _ok(wp) if r["scene"] == scene]
             ref = next((r for r in rs if r.get("role") == "reference"), None)
             if ref:

@@ -33,6 +33,10 @@ def run_spec(spec: dict):
         from .runs import warm_cells
 
         return warm_cells(spec["values"], spec.get("config"))
+    if kind == "hard":
+        from ..accuracy import hard_cases
+
+        return {"rows": hard_cases(precisions=spec["precisions"], steps=spec["steps"])}
     if kind == "wp":
         return bc.work_precision(spec["scene"], n_dt=spec["n_dt"], precisions=spec["precisions"],
                                  threads=spec["threads"], duration=spec.get("duration"))

@@ -67,12 +67,27 @@ def scaling(seconds: float = 1.5, sizes=tuple(SCALING), precisions=("f32", "f64"
     return rows
 
 
-def precision(scenes=("elastic", "fracture"), n_dt=5, precisions=("f32", "f64"), threads: int = 2,
+#: Time steps of the precision section's hard cases (s): the paper scenes' T, T/2 and T/4.
+HARD_STEPS = (1e-4, 5e-5, 2.5e-5)
+
+
+def precision(scenes=("hard", "elastic", "fracture"), n_dt=5, precisions=("f32", "f64"), threads: int = 2,
               durations=None, fracture_precisions=None):
     """Work-precision suites (one subprocess per scene). ``n_dt``: step sizes per scene (an int,
     or a dict scene -> int). Returns (rows, summary)."""
     rows, summary = [], {}
     for scene in scenes:
+        if scene == "hard":
+            spec = {"kind": "hard", "precisions": list(precisions), "steps": list(HARD_STEPS)}
+            res = run_subprocess(spec)
+            if "failed" in res:
+                rows.append(failed_row("precision", spec, res))
+                continue
+            for r in res["rows"]:
+                r.update(section="precision", scene="hard", role="hard")
+            rows.extend(res["rows"])
+            print_hard(res["rows"])
+            continue
         precs = list(fracture_precisions) if (scene == "fracture" and fracture_precisions) else list(precisions)
         nd = n_dt.get(scene, 4) if isinstance(n_dt, dict) else n_dt
         spec = {"kind": "wp", "scene": scene, "n_dt": int(nd), "precisions": precs, "threads": threads,
@@ -88,6 +103,14 @@ def precision(scenes=("elastic", "fracture"), n_dt=5, precisions=("f32", "f64"),
                           "elastic_samples": res["elastic_samples"], "samples": res["samples"]}
         print_wp(res["rows"], res["order"], scene)
     return rows, summary
+
+
+def print_hard(rows) -> None:
+    print("precision 'hard': f32 against f64 on the integrator's hard cases (tcement.accuracy), error as a "
+          "fraction of the reference named on each line", flush=True)
+    for r in rows:
+        print(f"  {r['case']:10s} {r['detail']:18s} {r['precision']} dt={r['dt']:.3g} s: error {r['error']:+.3e} "
+              f"({r['reference']}), {r['steps_per_s']:.0f} steps/s", flush=True)
 
 
 def print_wp(rows, order, scene) -> None:
