@@ -487,7 +487,8 @@ class SceneBuilder:
 
     # ------------------------------------------------------------------ finalize
     def finalize(self, dt: float, precision: str = "f32", arch: str = "cpu", threads: int | None = None,
-                 substeps: int = 8, check_stability: bool = True, execution: str = "auto"):
+                 substeps: int = 8, check_stability: bool = True, execution: str = "auto",
+                 anchors: str = "shared"):
         """Build the Taichi model/state/solver and return a :class:`tcement.Simulation`.
 
         dt: time step T (s). precision: "f32" or "f64". arch: "cpu", "vulkan" or "cuda".
@@ -495,10 +496,13 @@ class SceneBuilder:
         loops run in parallel. execution: "auto" (``threads=1`` runs serial, ``threads>=2``
         parallel, otherwise both are timed on this scene and the faster kept), "serial" or
         "parallel"; ``sim.execution`` says what was chosen and why. Refuses a time step above
-        the stability bound (see :mod:`tcement.stability`).
+        the stability bound (see :mod:`tcement.stability`). anchors: "shared" (one anchor at the
+        scene's centre: link vectors are offset differences, free) or "per_mass" (each mass's
+        own anchor: link lengths as precise as themselves wherever the masses are, about a
+        fifth more time per link-step in f32); see :class:`tcement.model.State`.
         """
         from .simulation import Simulation
 
         return Simulation.from_builder(self, dt=dt, precision=precision, arch=arch, threads=threads,
                                        substeps=substeps, check_stability=check_stability,
-                                       execution=execution)
+                                       execution=execution, anchors=anchors)

@@ -51,16 +51,17 @@ _DISPATCH: dict = {}
 _CHOICES: dict = {}
 
 
-def _shape_key(model, builder, substeps) -> tuple:
+def _shape_key(model, builder, substeps, anchors="shared") -> tuple:
     """What the cost of a step depends on: masses, link entries and types, damping, precision,
-    the environment's parts, steps per launch and the runtime (a rebuilt runtime measures again)."""
+    the environment's parts, steps per launch, the state's anchors and the runtime (a rebuilt
+    runtime measures again)."""
     from . import runtime
 
     c = builder.collisions
     return (runtime.generation(), model.n, model.n_entries, tuple(model.types_present), model.has_damping,
             model.precision, builder.ground is not None, c is not None and c.broad_phase,
             float(builder.radii(c.radius).max()) / c.radius if c is not None else 0.0,
-            any(k is not None for _, k, _ in builder.fastened), int(substeps))
+            any(k is not None for _, k, _ in builder.fastened), int(substeps), anchors)
 
 
 def dispatch_cost() -> float:
@@ -143,7 +144,7 @@ def make_solver(model, state, dt, substeps, builder, arch="cpu", threads=None, e
     if threads is not None:
         info.update(mode="parallel", reason=f"threads={threads} requested")
         return build("parallel"), info
-    key = _shape_key(model, builder, substeps)
+    key = _shape_key(model, builder, substeps, state.anchors)
     known = _CHOICES.get(key)
     if known is not None:
         info.update(known, reason=known["reason"] + " (measured on this scene's shape earlier in this process)")

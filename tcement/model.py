@@ -161,6 +161,10 @@ class Model:
             self._tree = None
 
 
+#: How positions are split into anchor + offset (see :class:`State`).
+ANCHORS = ("shared", "per_mass")
+
+
 class State:
     """Per-step data of the summed form of the paper's position Verlet.
 
@@ -171,9 +175,13 @@ class State:
     order one (where a step's gravity, 1e-7 m at T = 1e-4 s, is about one rounding step).
 
     Positions are stored as ``anchor + offset``: ``anchor`` (m, one per mass) is set by the host
-    whenever it writes positions, and ``offset`` is what the kernels move. A link's vector is
-    computed as ``(anchor_i - anchor_j) + (offset_i - offset_j)``, so its length is as precise
-    as the length itself, not as the masses' distance from the origin.
+    whenever it writes positions, and ``offset`` is what the kernels move. With ``anchors=
+    "shared"`` (the default) every mass has the same anchor, the centre of the scene's bounding
+    box, and a link's vector is the difference of two offsets: a scene far from the origin keeps
+    the precision of one near it, at no cost per link. With ``"per_mass"`` each mass is anchored
+    where it was put and a link's vector is ``(anchor_i - anchor_j) + (offset_i - offset_j)``,
+    as precise as the link's own length wherever the masses are (objects far apart or far from
+    where they started), at about a fifth more time per link-step in f32 (measured).
 
     Fields: ``anchor`` (n,), ``offset`` and ``disp`` (2, n): buffer ``cur`` holds step n, the
     other receives step n+1; the step counter; per link ``link_state`` (0 intact, 1 broken),
@@ -183,10 +191,18 @@ class State:
     #: Per-step device fields of a state (snapshots and checkpoints carry all of them).
     FIELDS = ("anchor", "offset", "disp", "link_state", "link_break_step", "link_break_pos", "entry_dprev")
 
-    def __init__(self, model: Model, positions: np.ndarray, velocities: np.ndarray, dt: float):
+    def __init__(self, model: Model, positions: np.ndarray, velocities: np.ndarray, dt: float,
+                 anchors: str = "shared"):
         R = model.real
         fb = ti.FieldsBuilder()
         n = max(int(model.n), 1)
+        if anchors not in ANCHORS:
+            raise ValueError(f"anchors must be one of {ANCHORS}, got {anchors!r}")
+        #: "shared": one anchor for every mass, the centre of the scene's bounding box (link
+        #: vectors are offset differences: no cost per link); "per_mass": each mass anchored
+        #: where the host last put it (link vectors as precise as the links wherever they are).
+        self.anchors = anchors
+        self.anchored = anchors == "per_mass"
         self.anchor = ti.Vector.field(3, dtype=R)
         fb.dense(ti.i, n).place(self.anchor)
         # offset[b, i], disp[b, i]: buffer b (0, 1) of mass i; the roles n / n+1 swap every step.
@@ -257,7 +273,11 @@ class State:
         x_now = np.asarray(x_now, np.float64)
         disp = x_now - np.asarray(x_prev, np.float64)
         rt = self.real_np
-        anchor = x_now.astype(rt)
+        if self.anchored:
+            anchor = x_now.astype(rt)
+        else:
+            lo, hi = (x_now.min(0), x_now.max(0)) if len(x_now) else (np.zeros(3), np.zeros(3))
+            anchor = np.broadcast_to((0.5 * (lo + hi)).astype(rt), x_now.shape)
         shape = (max(self.n, 1), 3)
         a = np.zeros(shape, rt)
         a[: self.n] = anchor

@@ -486,7 +486,7 @@ def build_scene(cfg, arch: str | None = None, threads: int | None = None, timing
                                                  f"scene (stiffest mass: links, cement, ground and contacts); "
                                                  f"use dt <= {bound:.4g}")
     final = dict(dt=s.dt, precision=s.precision, arch=arch, threads=threads, substeps=s.substeps,
-                 execution=s.execution, check_stability=check)
+                 execution=s.execution, check_stability=check, anchors=s.anchors)
     if settle:
         b.medium_damping = medium + s.settle_damping
         with T.phase("compile"):

@@ -67,7 +67,7 @@ class Simulation:
 
     @classmethod
     def from_builder(cls, builder, dt, precision="f32", arch="cpu", threads=None, substeps=9,
-                     check_stability=True, env_factory=None, execution="auto"):
+                     check_stability=True, env_factory=None, execution="auto", anchors="shared"):
         try:
             dt = float(dt)
         except (TypeError, ValueError):
@@ -76,6 +76,10 @@ class Simulation:
             raise ValueError(f"dt must be finite and > 0 s, got {dt!r}")
         if precision not in ("f32", "f64"):
             raise ValueError(f"precision must be 'f32' or 'f64', got {precision!r}")
+        from .model import ANCHORS
+
+        if anchors not in ANCHORS:
+            raise ValueError(f"anchors must be one of {ANCHORS}, got {anchors!r}")
         if builder.mass_count == 0:
             raise ValueError("the scene has no masses")
         report = cls.stability_report(builder)
@@ -94,7 +98,7 @@ class Simulation:
             raise ValueError(f"execution must be one of {EXECUTIONS}, got {execution!r}")
         runtime.ensure(arch, threads)
         model = Model(builder, precision)
-        state = State(model, builder.positions(), builder.velocities(), dt)
+        state = State(model, builder.positions(), builder.velocities(), dt, anchors=anchors)
         solver, info = make_solver(model, state, dt, substeps, builder, arch=arch, threads=threads,
                                    execution=execution)
         return cls(model, state, solver, builder, dt, arch, threads, report, execution=info)
@@ -156,7 +160,8 @@ class Simulation:
             a = np.ascontiguousarray(np.asarray(a))
             h.update(str(a.dtype).encode() + str(a.shape).encode())
             h.update(a.tobytes())
-        h.update(f"{self.model.precision}|{self.dt!r}|{self.model.medium_damping!r}|{self.solver.fused}".encode())
+        h.update(f"{self.model.precision}|{self.dt!r}|{self.model.medium_damping!r}|{self.solver.fused}|"
+                 f"{self.state.anchors}".encode())
         return h.hexdigest()
 
     def get_state(self) -> dict:
@@ -343,7 +348,7 @@ class Simulation:
         self.state.destroy()
         self.model.destroy()
         self.model = Model(b, self.model.precision)
-        self.state = State(self.model, x, np.zeros_like(x), self.dt)
+        self.state = State(self.model, x, np.zeros_like(x), self.dt, anchors=self.state.anchors)
         self.state.set(x, xp)
         self.state.step = step
         self.state.blowup[None] = blow

@@ -2,8 +2,8 @@
 written in its summed form: ``D(n+1) = D(n) + T^2 F/m``, ``X(n+1) = X(n) + D(n+1)`` with
 ``D(n) = X(n) - X(n-1)`` kept as state (the same recurrence in exact arithmetic; in f32 the
 gravity of a step is no longer lost against the size of a position, see :class:`State`).
-Positions are an anchor per mass plus an offset that the kernels move; link vectors are
-``(anchor_i - anchor_j) + (offset_i - offset_j)``.
+Positions are an anchor plus an offset that the kernels move; link vectors are offset
+differences, plus ``anchor_i - anchor_j`` when the state has per-mass anchors.
 
 Forces are gathered, never scattered: each mass walks its CSR list of incident links in a fixed
 order and evaluates every link itself from its neighbours' positions (each link is evaluated
@@ -143,6 +143,7 @@ class Solver:
         lstate, lstep, lpos = S.link_state, S.link_break_step, S.link_break_pos
         dprev = S.entry_dprev
         A, U, D = S.anchor, S.offset, S.disp
+        anchored = S.anchored
         blowup = S.blowup
 
         @ti.func
@@ -206,7 +207,9 @@ class Solver:
                 if ti.static(has_links):
                     for e in range(start[i], start[i + 1]):
                         j = e_nbr[e]
-                        dx = (ai - A[j]) + (ui - U[bc, j])
+                        dx = ui - U[bc, j]
+                        if ti.static(anchored):
+                            dx = (ai - A[j]) + dx  # per-mass anchors (shared ones cancel)
                         d = ti.sqrt(dx.dot(dx))
                         dp = ti.cast(0.0, R)
                         if ti.static(has_damp):

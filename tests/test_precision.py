@@ -18,9 +18,9 @@ from tcement.accuracy import (HEIGHTS, PIVOTS, fall_scene, oscillator_scene, pen
 STEPS = (1e-4, 5e-5, 2.5e-5)
 
 
-def _run(builder_fn, dt, precision, duration, **kw):
+def _run(builder_fn, dt, precision, duration, anchors="shared", **kw):
     b, info = builder_fn(**kw)
-    sim = b.finalize(dt=dt, precision=precision, execution="serial")
+    sim = b.finalize(dt=dt, precision=precision, execution="serial", anchors=anchors)
     sim.step(int(round(duration / dt)))
     x = sim.positions()
     sim.close()
@@ -60,12 +60,37 @@ def test_pendulum_swings_match_f64(dt):
 def test_oscillator_far_from_origin():
     """A 1 mm oscillation of a mass 10 m from the origin, 20,000 steps: f32 stays within 1 um of
     f64 (85 um off in the textbook form; 43 um with the summed form on absolute positions, in a
-    numpy model of the f32 arithmetic)."""
+    numpy model of the f32 arithmetic). The shared anchor at the scene's centre does it."""
     x32, info = _run(oscillator_scene, 1e-4, "f32", 2.0)
     x64, _ = _run(oscillator_scene, 1e-4, "f64", 2.0)
     m = info["mass"]
     assert np.abs(x64[m, 0] - info["rest_x"]) < 1.5e-3
     assert np.linalg.norm(x32[m] - x64[m]) < 1e-6
+
+
+def _two_oscillators(anchors):
+    """The oscillator 10 m out and a far mass at the origin: the scene's centre is 5 m from both,
+    so only per-mass anchors keep the link vector precise."""
+    b, info = oscillator_scene()
+    b.add_mass((0.0, 0.0, 0.0), mass=1.0, fixed=True)
+    return b, info
+
+
+@pytest.mark.parametrize("anchors,tol", [("per_mass", 1e-6), ("shared", 1e-4)])
+def test_per_mass_anchors_for_objects_far_apart(anchors, tol):
+    """Two objects 10 m apart: with per-mass anchors f32 stays within 1 um of f64; with the shared
+    anchor it is back to the precision of positions 5 m from the anchor (the documented trade)."""
+    got = {}
+    for prec in ("f32", "f64"):
+        b, info = _two_oscillators(anchors)
+        sim = b.finalize(dt=1e-4, precision=prec, execution="serial", anchors=anchors)
+        sim.step(20000)
+        got[prec] = sim.positions()[info["mass"]]
+        sim.close()
+    err = np.linalg.norm(got["f32"] - got["f64"])
+    assert err < tol, err
+    if anchors == "shared":
+        assert err > 1e-6  # the shared anchor really is the weaker choice here
 
 
 @pytest.mark.parametrize("precision", ["f32", "f64"])
@@ -79,7 +104,9 @@ def test_block_rests_at_its_sink(precision, dt):
     z = sim.positions()[info["masses"], 2]
     sink = info["contact_height"] - z
     assert np.allclose(sink, info["sink"], rtol=5e-3), (sink, info["sink"])
-    assert np.abs(sim.velocities()[info["masses"]]).max() < 1e-4
+    # at rest: what is left is rounding noise (f32 offsets ~0.5 m from the shared anchor: a link
+    # vector's rounding step is 6e-8 m); the textbook form left 7e-4 m/s here
+    assert np.abs(sim.velocities()[info["masses"]]).max() < 3e-4
     sim.close()
 
 

@@ -399,6 +399,9 @@ class SimulationSpec(_Spec):
     substeps: Int = _f(9, "time steps fused into one kernel launch (unrolled: the compile time grows with it)",
                        ge=1, le=MAX_SUBSTEPS)
     precision: Literal["f32", "f64"] = _f("f32", "floating-point precision of the simulation")
+    anchors: Literal["shared", "per_mass"] = _f(
+        "shared", "positions are anchor + offset: shared (one anchor at the scene's centre, free) or per_mass "
+                  "(link lengths as precise as themselves wherever the masses are; ~20 % slower per link in f32)")
     arch: Literal["cpu", "vulkan", "cuda"] = _f("cpu", "Taichi backend")
     threads: Optional[Int] = _f(None, "CPU threads (default: all; 1 runs the steps serially)", ge=1, le=1024)
     execution: Literal["auto", "serial", "parallel"] = _f(
