@@ -10,12 +10,13 @@
 # the wall tears, pieces fly off and the rest breaks up on the ground.
 #
 # Measured (tests/test_mesh.py at dt = 1e-4 s and 5e-5 s): one piece until it lands, more than
-# 5 fragments 0.1 s after. At dt = 1e-4 s: 18 fragments at 0.40 s, 21 at 0.44 s, 28 at the end
-# (3093 of 8508 cement links broken): two large pieces of the wall and many shards.
+# 5 fragments 0.1 s after. At dt = 1e-4 s, at the end: 24 fragments in f32 (3102 of 8508 cement
+# links broken), 25 in f64 (3083): two large pieces of the wall and many shards; the count of
+# shards is a chaotic detail that moves between precisions and time steps.
 #
-# f64, not f32: each Verlet step adds T^2 g to a falling mass's height (1e-7 m at T = 1e-4 s,
-# 2.5e-8 m at T/2), while f32 heights between 0.5 and 1 m are 6e-8 m apart: rounded, the vase
-# falls 20 % too fast at T and does not fall at all at T/2.
+# f32 since the summed form of Verlet (issue 21): in the textbook form a step's gravity, T^2 g,
+# was about the rounding step of an f32 height of 0.5 m, and the vase fell 20 % too fast at T and
+# not at all at T/2, so this scene had to run in f64; f32 now runs it about 3x faster here.
 description: "open vase of 264 cube atoms (a shell), dropped from 0.5 m onto the ground: it shatters"
 scene:
   meshes:
@@ -41,7 +42,7 @@ simulation:
   dt: 1.0e-4
   duration: 1.0
   substeps: 9
-  precision: f64           # f32 cannot drop it: see the note above
+  precision: f32
 output:
   fps: 25
   resolution: [960, 540]

@@ -9,9 +9,8 @@
 #
 # Measured (tests/test_mesh.py at dt = 1e-4 s and 5e-5 s): 1 fragment in every frame.
 #
-# f64, not f32: each Verlet step adds T^2 g to a falling mass's height (1e-7 m at T = 1e-4 s,
-# 2.5e-8 m at T/2), while f32 heights between 0.5 and 1 m are 6e-8 m apart: rounded, the vase
-# falls 20 % too fast at T and does not fall at all at T/2.
+# f32 since the summed form of Verlet (issue 21; before it, this scene had to run in f64, see
+# vase_drop.yaml). At dt = 1e-4 s: 1 fragment in f32 (331 cement links broken) and in f64 (324).
 description: "the vase of vase_drop.yaml with a cement 5 times stiffer: it survives the 0.5 m drop in one piece"
 scene:
   meshes:
@@ -37,7 +36,7 @@ simulation:
   dt: 1.0e-4
   duration: 1.0
   substeps: 9
-  precision: f64           # f32 cannot drop it: see the note above
+  precision: f32
 output:
   fps: 25
   resolution: [960, 540]
