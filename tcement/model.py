@@ -185,11 +185,14 @@ class State:
 
     Fields: ``anchor`` (n,), ``offset`` and ``disp`` (2, n): buffer ``cur`` holds step n, the
     other receives step n+1; the step counter; per link ``link_state`` (0 intact, 1 broken),
-    ``link_break_step`` (-1 while intact) and ``link_break_pos`` (m, midpoint of the two masses
-    when it broke); for damped links each CSR entry's length at X(n-1), ``entry_dprev`` (m)."""
+    ``link_break_step`` (-1 while intact) and ``link_break_pos`` + ``link_break_anchor`` (m, the
+    midpoint of the two masses when it broke: see :meth:`break_positions`); for damped links each CSR entry's length at X(n-1), ``entry_dprev`` (m)."""
 
     #: Per-step device fields of a state (snapshots and checkpoints carry all of them).
-    FIELDS = ("anchor", "offset", "disp", "link_state", "link_break_step", "link_break_pos", "entry_dprev")
+    FIELDS = ("anchor", "offset", "disp", "link_state", "link_break_step", "link_break_pos",
+              "link_break_anchor", "entry_dprev")
+    #: The fields of those that hold one value per link.
+    LINK_FIELDS = ("link_state", "link_break_step", "link_break_pos", "link_break_anchor")
 
     def __init__(self, model: Model, positions: np.ndarray, velocities: np.ndarray, dt: float,
                  anchors: str = "shared"):
@@ -213,7 +216,11 @@ class State:
         nl = max(model.nl, 1)
         self.link_state = _field(fb, ti.i32, nl)
         self.link_break_step = _field(fb, ti.i32, nl)
+        # where a cement link broke, m: the midpoint of its masses' offsets and, apart, of their
+        # anchors (each a sum of two numbers, which both ends and every compiled kernel round
+        # alike; the host adds them)
         self.link_break_pos = _field(fb, R, nl, 3)
+        self.link_break_anchor = _field(fb, R, nl, 3)
         # length of each damped CSR entry at X(n-1), m (written by its own mass every step)
         self.entry_dprev = _field(fb, R, model.n_entries if model.has_damping else 1)
         self.blowup = ti.field(ti.i64, shape=())  # smallest step*n + mass that went non-finite
@@ -263,6 +270,12 @@ class State:
     def previous_positions(self) -> np.ndarray:
         """X(n-1) = X(n) - D(n), (n, 3) float64, m."""
         return self.positions() - self.displacements()
+
+    def break_positions(self, nl: int) -> np.ndarray:
+        """Where each link broke (midpoint of its two masses then), (nl, 3) float64, m; rows of
+        intact links are meaningless."""
+        return (self.link_break_pos.to_numpy()[:nl].astype(np.float64)
+                + self.link_break_anchor.to_numpy()[:nl].astype(np.float64))
 
     def link_states(self, nl: int) -> np.ndarray:
         return self._read("link_state")[:nl].copy()

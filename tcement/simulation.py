@@ -338,9 +338,7 @@ class Simulation:
             raise stability.UnstableTimeStep(
                 f"cementing would make the time step {self.dt:.6g} s unstable (bound "
                 f"{report.dt_max:.6g} s at mass {report.mass}); use softer cement or a smaller dt")
-        ls = self.state.link_state.to_numpy()[:nl_old]
-        lstep = self.state.link_break_step.to_numpy()[:nl_old]
-        lpos = self.state.link_break_pos.to_numpy()[:nl_old]
+        per_link = {name: getattr(self.state, name).to_numpy()[:nl_old] for name in State.LINK_FIELDS}
         step, blow = self.state.step, int(self.state.blowup[None])
         substeps = self.solver.fused
         mode = self.solver.execution
@@ -352,8 +350,8 @@ class Simulation:
         self.state.set(x, xp)
         self.state.step = step
         self.state.blowup[None] = blow
-        for f, arr in ((self.state.link_state, ls), (self.state.link_break_step, lstep),
-                       (self.state.link_break_pos, lpos)):
+        for name, arr in per_link.items():  # the old links keep their state; new ones start intact
+            f = getattr(self.state, name)
             if nl_old:
                 buf = f.to_numpy()
                 buf[:nl_old] = arr
@@ -409,7 +407,7 @@ class Simulation:
         x, y, z (m, midpoint of the two masses when the link reached zone 4), sorted by step."""
         nl = self.model.nl
         step = self.state.link_break_step.to_numpy()[:nl]
-        pos = self.state.link_break_pos.to_numpy()[:nl].astype(np.float64)
+        pos = self.state.break_positions(nl)
         sel = np.nonzero(step >= 0)[0]
         sel = sel[np.lexsort((sel, step[sel]))]
         t = self.model.links

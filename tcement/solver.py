@@ -140,7 +140,7 @@ class Solver:
         e_rest, e_k, e_z = M.entry_rest, M.entry_k, M.entry_z
         c_kc, c_kr, c_dpeak, c_dbreak, c_dfree = (M.link_kc, M.link_kr, M.link_dpeak,
                                                    M.link_dbreak, M.link_dfree)
-        lstate, lstep, lpos = S.link_state, S.link_break_step, S.link_break_pos
+        lstate, lstep, lpos, lanc = S.link_state, S.link_break_step, S.link_break_pos, S.link_break_anchor
         dprev = S.entry_dprev
         A, U, D = S.anchor, S.offset, S.disp
         anchored = S.anchored
@@ -174,7 +174,8 @@ class Solver:
                             # Zone 4 reached: latch for ever (both ends write the same values).
                             lstate[l] = 1
                             lstep[l] = step
-                            lpos[l] = 0.5 * ((A[i] + U[bc, i]) + (A[j] + U[bc, j]))
+                            lpos[l] = 0.5 * (U[bc, i] + U[bc, j])
+                            lanc[l] = 0.5 * (A[i] + A[j])
                         elif d >= c_dbreak[l]:
                             fs = c_kr[l] * ti.min(d - c_dbreak[l], c_dfree[l] - d)
                         else:

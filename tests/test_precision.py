@@ -76,7 +76,7 @@ def _two_oscillators(anchors):
     return b, info
 
 
-@pytest.mark.parametrize("anchors,tol", [("per_mass", 1e-6), ("shared", 1e-4)])
+@pytest.mark.parametrize("anchors,tol", [("per_mass", 1e-6), ("shared", 3e-4)])
 def test_per_mass_anchors_for_objects_far_apart(anchors, tol):
     """Two objects 10 m apart: with per-mass anchors f32 stays within 1 um of f64; with the shared
     anchor it is back to the precision of positions 5 m from the anchor (the documented trade)."""

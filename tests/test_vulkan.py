@@ -74,8 +74,9 @@ def test_medium_column_on_vulkan_breaks_in_three_like_the_cpu(tmp_path):
     assert s["fragments_after_impact"] == 3
     assert s["fragments_final"] == 3
     assert s["fragment_sizes_final"] == [3, 3, 1]
-    # the CPU's numbers for this config (54 broken links, bob touching at 0.287 s): the two
+    # the CPU's numbers for this config (54 broken links, bob touching at 0.2859 s, the same in f32
+    # and f64 since the summed form of Verlet): the two
     # compilers' f32 round-off may move a link or two, not the impact
     assert abs(s["broken_links"] - 54) <= 3
-    assert abs(s["t_impact"] - 0.2871) < 1e-3
+    assert abs(s["t_impact"] - 0.2859) < 1e-3
     assert s["grid"]["grid_rebuilds"] > 0  # the guarded parallel rebuild ran on the device
