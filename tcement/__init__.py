@@ -21,6 +21,7 @@ _NAMES = {
     "DryFriction": "environment",
     "load_config": "config",
     "build_scene": "scenes",
+    "viewer": "view", "show": "view",
 }
 
 __all__ = ["__version__", "atoms", *_NAMES]

@@ -1,4 +1,4 @@
-"""``tcement`` command line: ``validate``, ``run``, ``atoms``, ``bench``, ``sweep``, ``export``.
+"""``tcement`` command line: ``validate``, ``run``, ``view``, ``atoms``, ``bench``, ``sweep``, ``export``.
 
 Exit codes: 0 success; 2 bad input (config, options, existing output folder, missing file);
 1 a run that failed (blow-up, engine error); 130 interrupted. Errors are one line on stderr,
@@ -89,6 +89,9 @@ def build_parser(with_sweep: bool = True) -> argparse.ArgumentParser:
     e.add_argument("--force", action="store_true", help="replace an existing output")
     e.add_argument("--points", action="store_true", help="usd: masses as Points with widths instead of one "
                                                          "mesh per atom")
+    from .view.command import add_parser as _add_view
+
+    _add_view(sub, _add_set)
     if with_sweep:
         from .sweep.command import add_parser as _add_sweep
 
@@ -199,6 +202,12 @@ def cmd_sweep(ns) -> int:
     return run_sweep_command(ns)
 
 
+def cmd_view(ns) -> int:
+    from .view.command import cmd_view as run_view_command
+
+    return run_view_command(ns, _err)
+
+
 def cmd_export(ns) -> int:
     from .export import export
 
@@ -251,13 +260,13 @@ def main(argv=None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     debug = os.environ.get("TCEMENT_DEBUG", "") not in ("", "0")
-    _taichi_messages(ns.verbose, simulates=ns.cmd in ("run", "bench"))
+    _taichi_messages(ns.verbose, simulates=ns.cmd in ("run", "bench", "view"))
     import yaml
 
     from .config import ConfigError
 
     try:
-        return {"validate": cmd_validate, "run": cmd_run, "atoms": cmd_atoms, "bench": cmd_bench,
+        return {"validate": cmd_validate, "run": cmd_run, "view": cmd_view, "atoms": cmd_atoms, "bench": cmd_bench,
                 "sweep": cmd_sweep, "export": cmd_export}[ns.cmd](ns)
     except KeyboardInterrupt as e:  # RunInterrupted says where the checkpoint is
         _err(str(e) or "interrupted")

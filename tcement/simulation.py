@@ -441,6 +441,14 @@ class Simulation:
         """The stability bound on T (s) of DESIGN.md section 2 for this scene."""
         return self._report.dt_max
 
+    def view(self, **options) -> int:
+        """Watch this simulation live in a window until it is closed (blocking; keys SPACE . R + - L O
+        C S V F H ESC, mouse orbit / pan / zoom). Options: :func:`tcement.view.view`. For a window a
+        script updates after its own steps, use ``tcement.viewer(sim)``."""
+        from .view import view
+
+        return view(self, **options)
+
     @property
     def mass_count(self) -> int:
         return self.model.n

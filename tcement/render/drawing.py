@@ -414,12 +414,11 @@ class SceneDrawing:
 
     def legend(self) -> str:
         """One line saying what the colours of the current mode mean."""
-        return {"atom": "masses: one colour per atom; cement: zone 1 blue, 2 green-yellow, 3 red",
-                "fragment": "masses: one colour per fragment; cement: zone 1 blue, 2 green-yellow, 3 red",
-                "cement_zone": "masses: zone of their most stretched cement link (1 blue, 2 green-yellow, 3 red)",
-                "speed": f"masses: speed, dark 0 to yellow {self.speed_full:.3g} m/s (square root scale)",
-                "stretch": f"links: strain since the start, blue shorter, red longer (full at "
-                           f"{100 * STRETCH_ATOM_FULL:g} %, cement at its break strain)"}[self._color_by]
+        return {"atom": "colour per atom; cement zone 1 blue, 2 green, 3 red",
+                "fragment": "colour per fragment; cement zone 1 blue, 2 green, 3 red",
+                "cement_zone": "zone of the most stretched cement link",
+                "speed": f"speed: dark 0 to yellow {self.speed_full:.3g} m/s (sqrt scale)",
+                "stretch": f"strain: blue shorter, red longer (full {100 * STRETCH_ATOM_FULL:g} %)"}[self._color_by]
 
     def _alloc_fields(self) -> None:
         """GGUI vertex fields, allocated once and refilled from numpy every frame (numpy staging

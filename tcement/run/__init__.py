@@ -1,5 +1,6 @@
 """Headless run of ``tcement run`` (package: loop.py runs it, outcome.py measures it, outputs.py
-writes its folder and checkpoints, rendering.py draws it): build the scene (construction stage),
+writes its folder and checkpoints, rendering.py draws it, schedule.py says when its frames come):
+build the scene (construction stage),
 step it frame by frame, measure, optionally render, and write the outputs of one run into a
 folder::
 
@@ -41,7 +42,10 @@ from .loop import RunInterrupted, resume, run
 from .outcome import IMPACT_WINDOW, METRIC_COLUMNS, REST_SPEED, Tracker
 from .outputs import (CHECKPOINT_DIR, CHECKPOINT_FILE, CHECKPOINT_VERSION, OUTPUT_NAMES, RUN_DEPENDENT_KEYS,
                       NoCheckpoint, OutputExists, load_checkpoint, prepare_output, save_checkpoint_files)
+from .rendering import picture_of
+from .schedule import frame_schedule, frames_until, steps_per_frame
 
 __all__ = ["run", "resume", "OutputExists", "NoCheckpoint", "RunInterrupted", "prepare_output", "Tracker",
            "load_checkpoint", "save_checkpoint_files", "REST_SPEED", "IMPACT_WINDOW", "METRIC_COLUMNS",
-           "RUN_DEPENDENT_KEYS", "OUTPUT_NAMES", "CHECKPOINT_DIR", "CHECKPOINT_FILE", "CHECKPOINT_VERSION"]
+           "RUN_DEPENDENT_KEYS", "OUTPUT_NAMES", "CHECKPOINT_DIR", "CHECKPOINT_FILE", "CHECKPOINT_VERSION",
+           "picture_of", "frame_schedule", "frames_until", "steps_per_frame"]

@@ -15,6 +15,7 @@ from .outcome import METRIC_COLUMNS, Tracker
 from .outputs import (CHECKPOINT_DIR, CHECKPOINT_VERSION, NoCheckpoint, _atomic_write, _csv_text, _json_safe,
                       _save_npz, load_checkpoint, prepare_output, save_checkpoint_files)
 from .rendering import _Render
+from .schedule import frame_schedule
 from .trajectory import TRAJECTORY_FILE, TrajectoryWriter
 from ..timings import Timings, startup_seconds
 
@@ -124,7 +125,7 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
     sim = build_scene(cfg, arch=arch, timings=T)
     build_s = time.perf_counter() - t_start
     info = sim.scene
-    steps_per_frame = max(1, int(round(1.0 / (o.fps * s.dt))))
+    steps_per_frame, _, nframes = frame_schedule(cfg, still_at)
     frame_dir = None
     if every and video and not frames:  # the video is encoded again from these after a resume
         frame_dir = out / CHECKPOINT_DIR / "frames"
@@ -135,9 +136,6 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
         if int(meta["steps_per_frame"]) != steps_per_frame:
             raise NoCheckpoint(f"{out}: the checkpoint has {meta['steps_per_frame']} steps per frame, the "
                                f"config gives {steps_per_frame}")
-    frame_dt = steps_per_frame * s.dt
-    end_t = s.duration if still_at is None else min(s.duration, still_at)
-    nframes = int(math.ceil(end_t / frame_dt - 1e-9))
     with T.phase("measures"):
         tracker = Tracker(sim)
     want_images = render and (frames or video or still_at is not None)

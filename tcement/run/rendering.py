@@ -7,6 +7,15 @@ import time
 from pathlib import Path
 
 
+def picture_of(cfg) -> dict:
+    """The pictures a run of ``cfg`` draws, as :class:`tcement.render.Renderer` arguments: width,
+    height (pixels), style, camera (the parts ``output.camera`` gives; the automatic camera's rule
+    fills in the rest)."""
+    o = cfg.output
+    cam = {k: v for k, v in o.camera.model_dump().items() if v is not None}
+    return {"width": int(o.resolution[0]), "height": int(o.resolution[1]), "style": o.style, "camera": cam}
+
+
 class _Render:
     """The optional rendering block: a Renderer + FrameWriter, or nothing (with one line saying why)."""
 
@@ -26,10 +35,8 @@ class _Render:
         if not ok:
             log(f"rendering skipped: {msg}")
             return
-        cam = o.camera.model_dump()
-        cam = {k: v for k, v in cam.items() if v is not None}  # missing parts: the automatic camera's
         try:
-            self.renderer = Renderer(sim, int(o.resolution[0]), int(o.resolution[1]), o.style, cam)
+            self.renderer = Renderer(sim, **picture_of(cfg))
         except Exception as e:  # the renderer must never stop a run
             log(f"rendering skipped: {type(e).__name__}: {e}")
             self.renderer = None
