@@ -50,7 +50,9 @@ def test_without_a_display_view_exits_2_with_one_line(tmp_path):
         assert p.returncode == 2, (display, p.stderr)
         lines = p.stderr.strip().splitlines()
         assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
-        assert "display" in lines[0] and "tcement run" in lines[0] and "--frame T" in lines[0]
+        assert "tcement run" in lines[0] and "--frame T" in lines[0]
+        assert ("neither DISPLAY nor WAYLAND_DISPLAY is set" if display is None else
+                f"cannot open the display DISPLAY={display}") in lines[0]
         assert p.stdout == ""
     assert not any(tmp_path.iterdir())  # nothing built or written
 
@@ -129,6 +131,8 @@ def assert_matches_but_the_panel(shown, offscreen):
     box, n = panel_box(shown, offscreen)
     assert box is not None and n > 2000, "the panel is missing"
     x0, x1, y0, y1 = box
+    text = (shown[y0:y1 + 1, x0:x1 + 1] > 200).all(axis=2).sum()  # light glyphs on the dark panel
+    assert text > 1500, f"the panel shows no status lines ({text} text pixels)"
     assert x0 >= PANEL_MARGIN - 1 and y0 >= PANEL_MARGIN - 1
     assert x1 <= PANEL_MARGIN + PANEL_WIDTH and y1 <= PANEL_MARGIN + panel_height(12), box
     # and the scene itself is in the picture, outside the panel: not a blank window
@@ -146,6 +150,8 @@ class Viewer:
         self.lines = []
         self.window = self._xdotool("search", "--sync", "--onlyvisible", "--name", "tcement view", timeout=240)
         self.window = self.window.split()[0]
+        # keys go to the focused window: give it the focus (no window manager gives it here)
+        self._xdotool("windowfocus", "--sync", self.window)
 
     def _xdotool(self, *args, timeout=30):
         p = subprocess.run(["xdotool", *args], env=_env(self.display), capture_output=True, text=True,
@@ -232,8 +238,14 @@ def test_keys_pause_one_frame_time_scale_style_and_a_png_of_that_frame(xdisplay,
     run, - and + change the time scale, O and L switch the style, C the colours, S saves what the
     window shows (the run's frame of that moment but the panel), ESC quits with exit code 0."""
     v = Viewer(xdisplay, tmp_path, "--scale", "0.02")  # slow motion from the start: the run's first frames
-    paused = v.press("space", r"paused at t = ([\d.]+) s \(step (\d+)\)")
-    step_paused = int(paused.group(2))
+    for _ in range(6):  # pause between two frames of the run (the first frames of the window compile for seconds)
+        time.sleep(1.0)
+        paused = v.press("space", r"paused at t = ([\d.]+) s \(step (\d+)\)")
+        step_paused = int(paused.group(2))
+        if step_paused % 400:
+            break
+        v.press("space", r"running at")
+    assert step_paused % 400 != 0, "test set-up: pause between two frames"
     one = v.press("period", r"one frame: t = ([\d.]+) s \(step (\d+), frame (\d+)\)")
     step, frame = int(one.group(2)), int(one.group(3))
     assert step == 400 * frame and step > step_paused and frame <= 10  # 400 steps a frame (25 fps, dt 1e-4 s)
