@@ -9,12 +9,11 @@ import numpy as np
 
 from . import links as L
 from . import runtime, stability
+from .blowup import SimulationBlowUp
 from .model import Model, State, field_layout
 from .solver import Solver
 
 
-class SimulationBlowUp(RuntimeError):
-    """A position became non-finite or ran away; the message names the step, mass and links."""
 
 
 def link_energies(table, positions: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
@@ -445,7 +444,7 @@ class Simulation:
         """Watch this simulation live in a window until it is closed (blocking; keys SPACE . R + - L O
         C S V F H ESC, mouse orbit / pan / zoom). Options: :func:`tcement.view.view`. For a window a
         script updates after its own steps, use ``tcement.viewer(sim)``."""
-        from .view import view
+        from .view.live import view
 
         return view(self, **options)
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..builder import as_vec3
+from ..transforms import as_vec3
 
 DEFAULT_FOV = 40.0  # degrees, vertical
 #: Direction from the scene centre towards the camera for the automatic 3/4 front view

@@ -26,6 +26,13 @@ def viewer(sim, **options):
     return Viewer(sim, **options)
 
 
+def view(sim, **options) -> int:
+    """Show ``sim`` live in a window until it is closed (blocking): :func:`tcement.view.live.view`."""
+    from .live import view as _view
+
+    return _view(sim, **options)
+
+
 def __getattr__(name):
     if name == "Viewer":
         from .passive import Viewer
@@ -36,40 +43,6 @@ def __getattr__(name):
 
         return show
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def view(sim, *, width: int = 1280, height: int = 720, style: str = "lines", camera=None, color_by: str = "atom",
-         fps: float = 25.0, duration: float | None = None, until: float | None = None, screenshot=None,
-         scale: float = 1.0, title: str = "tcement view", save_dir=None, name: str = "view", log=None, **picture) -> int:
-    """Show ``sim`` live in a window until it is closed (blocking); time runs from ``sim``'s
-    current state, which R goes back to. fps: the frames ``.`` steps to (``fps`` per simulated
-    second); duration (s): pause there (None: no end); until (s): step there as fast as possible
-    and pause, or with ``screenshot`` (a PNG path) save what the window shows and close. The
-    picture options are :class:`tcement.render.Renderer`'s. Returns 0 (1 after a blow-up while
-    running to ``until``)."""
-    from ..run.schedule import frames_until, steps_per_frame
-    from .live import LiveView
-
-    _check_times(duration, until, screenshot)
-    spf = steps_per_frame(fps, sim.dt)
-    frame_dt = spf * sim.dt
-    end = None if duration is None else frames_until(duration, frame_dt)
-    pic = {"width": width, "height": height, "style": style, "camera": camera, "color_by": color_by, **picture}
-    live = LiveView(sim, pic, steps_per_frame=spf, end_frame=end, scale=scale, title=title, save_dir=save_dir,
-                    name=name, log=log)
-    return live.run(until_frame=None if until is None else frames_until(until, frame_dt), screenshot=screenshot)
-
-
-def _check_times(duration, until, screenshot) -> None:
-    import math
-
-    for nm, v in (("duration", duration), ("until", until)):
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0):
-            raise ValueError(f"{nm} must be a time >= 0 s, got {v!r}")
-    if screenshot is not None and until is None:
-        raise ValueError("a screenshot is taken at --until T: give until")
-    if until is not None and duration is not None and until > duration + 1e-12:
-        raise ValueError(f"until {until:g} s is after the end of the run ({duration:g} s)")
 
 
 def view_config(cfg, *, until: float | None = None, screenshot=None, size=None, arch: str | None = None,
@@ -86,8 +59,10 @@ def view_config(cfg, *, until: float | None = None, screenshot=None, size=None, 
     from ..scenes import build_scene
     from .live import LiveView
 
+    from .live import check_times
+
     check_display()
-    _check_times(cfg.simulation.duration, until, screenshot)
+    check_times(cfg.simulation.duration, until, screenshot)
     if screenshot is not None and Path(screenshot).exists():
         raise FileExistsError(f"{screenshot}: exists; tcement view does not overwrite it (remove it, or give "
                               "another --screenshot path)")

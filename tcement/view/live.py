@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import time
 
-from ..simulation import SimulationBlowUp
+from ..blowup import SimulationBlowUp
+from ..run.schedule import frames_until, steps_per_frame
 from .pacing import Pacer, scale_text
 from .window import ViewerWindow
 
@@ -187,3 +188,34 @@ class LiveView:
             return 0
         finally:
             win.close()
+
+
+def view(sim, *, width: int = 1280, height: int = 720, style: str = "lines", camera=None, color_by: str = "atom",
+         fps: float = 25.0, duration: float | None = None, until: float | None = None, screenshot=None,
+         scale: float = 1.0, title: str = "tcement view", save_dir=None, name: str = "view", log=None, **picture) -> int:
+    """Show ``sim`` live in a window until it is closed (blocking); time runs from ``sim``'s
+    current state, which R goes back to. fps: the frames ``.`` steps to (``fps`` per simulated
+    second); duration (s): pause there (None: no end); until (s): step there as fast as possible
+    and pause, or with ``screenshot`` (a PNG path) save what the window shows and close. The
+    picture options are :class:`tcement.render.Renderer`'s. Returns 0 (1 after a blow-up while
+    running to ``until``)."""
+    check_times(duration, until, screenshot)
+    spf = steps_per_frame(fps, sim.dt)
+    frame_dt = spf * sim.dt
+    end = None if duration is None else frames_until(duration, frame_dt)
+    pic = {"width": width, "height": height, "style": style, "camera": camera, "color_by": color_by, **picture}
+    live = LiveView(sim, pic, steps_per_frame=spf, end_frame=end, scale=scale, title=title, save_dir=save_dir,
+                    name=name, log=log)
+    return live.run(until_frame=None if until is None else frames_until(until, frame_dt), screenshot=screenshot)
+
+
+def check_times(duration, until, screenshot) -> None:
+    import math
+
+    for nm, v in (("duration", duration), ("until", until)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0):
+            raise ValueError(f"{nm} must be a time >= 0 s, got {v!r}")
+    if screenshot is not None and until is None:
+        raise ValueError("a screenshot is taken at --until T: give until")
+    if until is not None and duration is not None and until > duration + 1e-12:
+        raise ValueError(f"until {until:g} s is after the end of the run ({duration:g} s)")
