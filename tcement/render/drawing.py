@@ -414,8 +414,8 @@ class SceneDrawing:
 
     def legend(self) -> str:
         """One line saying what the colours of the current mode mean."""
-        return {"atom": "colour per atom; cement zone 1 blue, 2 green, 3 red",
-                "fragment": "colour per fragment; cement zone 1 blue, 2 green, 3 red",
+        return {"atom": "atom colours; cement: zone 1 blue, 2 green, 3 red",
+                "fragment": "fragment colours; cement: zone 1 blue, 2 green, 3 red",
                 "cement_zone": "zone of the most stretched cement link",
                 "speed": f"speed: dark 0 to yellow {self.speed_full:.3g} m/s (sqrt scale)",
                 "stretch": f"strain: blue shorter, red longer (full {100 * STRETCH_ATOM_FULL:g} %)"}[self._color_by]

@@ -69,7 +69,7 @@ class LiveView:
         lines = [f"t = {self.t:.4f} s    step {k} ({frame})",
                  f"fragments {frags}    broken cement links {broken}",
                  f"{'-' if sps is None else f'{sps:,.0f}'} steps/s    real-time factor "
-                 f"{'-' if rtf is None or self.paused else f'{rtf:.3g}'}"]
+                 f"{'-' if rtf is None or self.paused or self.state_text == 'at --until' else f'{rtf:.3g}'}"]
         speed = f"time scale {scale_text(scale)}"
         if not self.paused and rtf is not None and self.pacer.behind:
             speed += f" (too fast for this machine: {rtf:.2g})"
@@ -145,6 +145,8 @@ class LiveView:
         save what the window shows at that frame and close (returns 0; 1 after a blow-up)."""
         win = self.win
         target = None if until_frame is None else int(until_frame) * self.spf
+        if target is not None:
+            self.state_text = f"stepping to t = {target * self.sim.dt:.4f} s"
         at_target = 0
         last = time.perf_counter()
         try:
@@ -176,6 +178,7 @@ class LiveView:
                 capture = False
                 if target is not None and self.steps_since_start >= target:
                     at_target += 1
+                    self.state_text = "at --until"
                     # ImGui lays a panel out in its first frame and draws it from the next: capture the second
                     capture = screenshot is not None and at_target >= 2
                 img = win.show(self.status(), capture=capture)

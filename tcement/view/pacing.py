@@ -78,9 +78,10 @@ class Pacer:
         w = self._window
         if len(w) < 2:
             return None, None
-        steps = sum(s for _, s, _ in list(w)[1:])
-        busy = sum(b for _, _, b in list(w)[1:])
+        busy = sum(b for _, _, b in w)
+        if busy > 0:
+            self._last_sps = sum(s for _, s, _ in w) / busy
+        steps = sum(s for _, s, _ in list(w)[1:])  # taken since the first frame of the window
         span = w[-1][0] - w[0][0]
-        sps = steps / busy if busy > 0 else None
         rtf = steps * self.dt / span if span > 0 else None
-        return sps, rtf
+        return getattr(self, "_last_sps", None), rtf

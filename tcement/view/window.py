@@ -32,7 +32,7 @@ HELP = ("SPACE pause/resume   .  one frame   R restart",
         "drag: left orbit, right or Shift pan,",
         "      middle or Ctrl zoom    H help   ESC quit")
 #: Panel size in pixels (ImGui's default font is 13 px: about 7 px a character, 17 a line).
-PANEL_WIDTH = 360
+PANEL_WIDTH = 390
 PANEL_LINE = 17
 PANEL_MARGIN = 8
 #: Frames per second of the MP4 of what is shown (frames repeat where the display is slower).
