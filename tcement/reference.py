@@ -1,7 +1,7 @@
 """Float64 numpy reference of one solver step (links, gravity, medium, fixed masses).
 
 Slow and simple on purpose: it is the oracle the Taichi kernels are tested against, written from
-the formulas of DESIGN.md section 2-3, not from the kernel code.
+the formulas of docs/physics.md, not from the kernel code.
 """
 
 from __future__ import annotations

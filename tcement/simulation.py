@@ -437,7 +437,7 @@ class Simulation:
         return bool(env is not None and env.has_contacts and int(i) in set(env.contacts.big_np.tolist()))
 
     def max_stable_dt(self) -> float:
-        """The stability bound on T (s) of DESIGN.md section 2 for this scene."""
+        """The stability bound on T (s) of docs/physics.md (stability bound) for this scene."""
         return self._report.dt_max
 
     def view(self, **options) -> int:

@@ -24,7 +24,7 @@ PALETTE = np.array([
 FIXED_COLOR = np.array([0.28, 0.29, 0.32])  # atoms made only of fixed masses (pivots, supports)
 NEUTRAL_COLOR = np.array([0.80, 0.80, 0.78])  # masses a colour mode says nothing about
 
-#: Cement link colours by zone (DESIGN.md section 3).
+#: Cement link colours by zone (docs/physics.md, the instantaneous cement set).
 CEMENT_COMPRESSION = np.array([0.15, 0.40, 1.00])  # zone 1, d < d0
 CEMENT_COHESION_LOW = np.array([0.10, 0.85, 0.25])  # zone 2 start, d = d0
 CEMENT_COHESION_HIGH = np.array([1.00, 0.90, 0.05])  # zone 2 end, d -> d_break

@@ -5,8 +5,8 @@ drawn into the process's hidden GGUI window (:mod:`.window`) and read back. Rend
 (Mesa's lavapipe on CPU machines); where it is missing, construction raises
 :class:`RenderUnavailable` with a one-line hint.
 
-GGUI facts this relies on (taichi 1.7.4, see DESIGN.md section 8): ``show_window=False`` and no
-``window.show()``; exactly one ``get_image_buffer_as_numpy()`` per frame; the buffer is
+GGUI facts this relies on (taichi 1.7.4, see docs/architecture.md, Taichi facts):
+``show_window=False`` and no ``window.show()``; exactly one ``get_image_buffer_as_numpy()`` per frame; the buffer is
 (W, H, 4) float32 with the origin at the bottom left.
 """
 
