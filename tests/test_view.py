@@ -23,6 +23,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "column_breaks_in_three.yaml"
 W, H = 480, 270
+PANEL_RIGHT = 8 + 390 + 4  # pixels right of the panel (tcement.view.window: PANEL_MARGIN + PANEL_WIDTH)
 #: the column, small and short; the same physics as the config (duration does not change the steps)
 SETS = ["--set", f"output.resolution=[{W},{H}]", "--set", "simulation.duration=0.6"]
 
@@ -152,6 +153,14 @@ class Viewer:
         self.window = self.window.split()[0]
         # keys go to the focused window: give it the focus (no window manager gives it here)
         self._xdotool("windowfocus", "--sync", self.window)
+        # its first frames compile for seconds: H (help) until it answers, so no later key waits on them
+        for _ in range(30):
+            self.key("h")
+            answer = self.expect(r"help (shown|hidden)", timeout=5, fail=False)
+            if answer:
+                break
+        if answer and answer.group(1) == "shown":
+            self.press("h", r"help hidden")
 
     def _xdotool(self, *args, timeout=30):
         p = subprocess.run(["xdotool", *args], env=_env(self.display), capture_output=True, text=True,
@@ -162,8 +171,9 @@ class Viewer:
     def key(self, name):
         self._xdotool("key", "--window", self.window, name)
 
-    def expect(self, pattern, timeout=120):
-        """The next stderr line matching ``pattern`` (a regex), as a match."""
+    def expect(self, pattern, timeout=120, fail=True):
+        """The next stderr line matching ``pattern`` (a regex), as a match (None after ``timeout`` s
+        when not ``fail``)."""
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             ready, _, _ = select.select([self.proc.stderr], [], [], 1.0)
@@ -177,6 +187,8 @@ class Viewer:
             m = re.search(pattern, line)
             if m:
                 return m
+        if not fail:
+            return None
         pytest.fail(f"no line matching {pattern!r}; got:\n" + "\n".join(self.lines))
 
     def press(self, key, pattern):
@@ -264,8 +276,35 @@ def test_keys_pause_one_frame_time_scale_style_and_a_png_of_that_frame(xdisplay,
     time.sleep(1.0)
     later = v.press("s", r"saved (\S+) \(t = ([\d.]+) s, step (\d+)\)")
     assert int(later.group(3)) == step
+    # V records what is shown (an MP4 of the window's size), V again stops and says how many frames
+    v.press("v", r"recording (\S+\.mp4)")
+    time.sleep(1.0)
+    rec = v.press("v", r"recorded (\S+\.mp4) \((\d+) frames")
+    # the mouse: a left drag orbits the camera (the picture changes), F frames the objects again
+    v._xdotool("mousemove", "--window", v.window, str(W - 60), str(H - 40))
+    v._xdotool("mousedown", "1")
+    for k in range(1, 6):
+        v._xdotool("mousemove", "--window", v.window, str(W - 60 - 20 * k), str(H - 40))
+        time.sleep(0.1)
+    v._xdotool("mouseup", "1")
+    time.sleep(0.3)
+    turned = v.press("s", r"saved (\S+) \(t = ([\d.]+) s, step (\d+)\)")
+    v.press("f", r"framed the objects")
+    # R goes back to the release (still paused): . then steps to the run's first frame
+    v.press("r", r"restarted from the start")
+    assert int(v.press("period", r"one frame: t = [\d.]+ s \(step (\d+)").group(1)) == 400
     v.key("Escape")
     assert v.wait() == 0, "\n".join(v.lines)
+    from tcement.video import read_video_info
+
+    info = read_video_info(tmp_path / rec.group(1))
+    assert (info["width"], info["height"]) == (W, H) and info["frames"] == int(rec.group(2)) > 5
+    from tcement.view.window import panel_height
+
+    moved = np.abs(read_png(tmp_path / turned.group(1)) - read_png(run_frames / f"frame_{frame:05d}.png")).max(axis=2)
+    moved[:panel_height(12) + 8, :PANEL_RIGHT] = 0  # what the panel covers
+    # (the drag turns the view by a few degrees here: xdotool's motions come in few GGUI frames)
+    assert (moved > 60).sum() > 100 and (moved > 15).sum() > 3000, ((moved > 60).sum(), (moved > 15).sum())
     first, second = tmp_path / saved.group(1), tmp_path / later.group(1)
     assert first != second and first.parent == tmp_path / "renders" / "column_breaks_in_three" / "view"
     assert_matches_but_the_panel(read_png(first), read_png(run_frames / f"frame_{frame:05d}.png"))

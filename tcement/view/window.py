@@ -183,6 +183,7 @@ class ViewerWindow:
                 self.frame_objects()
             elif k == "h":
                 self.show_help = not self.show_help
+                self.log(f"help {'shown' if self.show_help else 'hidden'}")
             elif k == "s":
                 self._want_shot = True
             elif k == "v":
