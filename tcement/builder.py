@@ -36,6 +36,17 @@ class LinkTable:
     def count(self) -> int:
         return int(self.pairs.shape[0])
 
+    @classmethod
+    def empty(cls) -> "LinkTable":
+        """A table without links: every column of length 0 with its dtype (float64 unless
+        :data:`LINK_COLUMN_DTYPES` says otherwise)."""
+        return cls(**{name: np.zeros((0, 2) if name == "pairs" else 0, LINK_COLUMN_DTYPES.get(name, np.float64))
+                      for name in cls.__dataclass_fields__})
+
+
+#: dtypes of the LinkTable columns that are not float64.
+LINK_COLUMN_DTYPES = {"pairs": np.int64, "type": np.int32, "level": np.int32}
+
 
 def _empty_table() -> dict:
     return {k: [] for k in LinkTable.__dataclass_fields__}
@@ -400,9 +411,7 @@ class SceneBuilder:
     def link_table(self) -> LinkTable:
         t = self._links
         if not t["pairs"]:
-            z = np.zeros(0)
-            return LinkTable(np.zeros((0, 2), np.int64), np.zeros(0, np.int32), z, z, z, z, z, z, z, z,
-                             np.zeros(0, np.int32))
+            return LinkTable.empty()
         return LinkTable(**{k: np.concatenate(v) for k, v in t.items()})
 
     # ------------------------------------------------------------------ links

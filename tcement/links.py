@@ -11,21 +11,16 @@ Parameters may be scalars or per-link arrays (bulk :meth:`SceneBuilder.add_links
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 
-# Link type codes used by the kernels.
+# Link type codes used by the kernels (their switch values; ``ti.static`` needs plain ints).
+# :data:`LINK_TYPES` at the end of this module gives each its name and parameter class.
 VISCO_ELASTIC = 0
 BUFFER = 1
 VISCO_ELASTIC_BUFFER = 2
 CEMENT = 3
-
-TYPE_NAMES = {
-    VISCO_ELASTIC: "visco-elastic",
-    BUFFER: "buffer",
-    VISCO_ELASTIC_BUFFER: "visco-elastic buffer",
-    CEMENT: "cement",
-}
 
 
 def _check_nonneg(owner: str, name: str, value) -> None:
@@ -158,6 +153,42 @@ class Cement(LinkParams):
             if self.repulsion_stiffness is None
             else self.repulsion_stiffness
         )
+
+
+
+class LinkType(NamedTuple):
+    """One link type: its kernel code, its name (messages, trajectory.h5, exports) and its
+    parameter class."""
+
+    code: int
+    name: str
+    params: type
+
+    @property
+    def parameters(self) -> tuple:
+        """Names of the parameters a user gives (the fields of :attr:`params`)."""
+        return tuple(f.name for f in fields(self.params))
+
+
+#: Every link type, in code order (code k is row k): the one declaration the builder, the
+#: stability bound's messages, the trajectory's ``/links/type`` names and the exports read.
+LINK_TYPES = tuple(LinkType(cls.type_code, name, cls) for name, cls in (
+    ("visco-elastic", ViscoElastic),
+    ("buffer", Buffer),
+    ("visco-elastic buffer", ViscoElasticBuffer),
+    ("cement", Cement),
+))
+assert [t.code for t in LINK_TYPES] == list(range(len(LINK_TYPES))), "link codes must be 0, 1, 2, ..."
+#: code -> name.
+TYPE_NAMES = {t.code: t.name for t in LINK_TYPES}
+
+
+def link_type(code: int) -> LinkType:
+    """The :class:`LinkType` of a code (ValueError naming the known codes otherwise)."""
+    if isinstance(code, (int, np.integer)) and 0 <= int(code) < len(LINK_TYPES):
+        return LINK_TYPES[int(code)]
+    known = ", ".join(f"{t.code} {t.name}" for t in LINK_TYPES)
+    raise ValueError(f"unknown link type code {code!r} (known: {known})")
 
 
 def cement_force(d, d0, k, kc, kr, dpeak, dbreak, dfree):

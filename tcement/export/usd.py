@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..links import CEMENT
 from .errors import require
 
 
@@ -117,7 +118,7 @@ def write_usd(traj, frames, path, points: bool = False) -> None:
 
     # cement links intact at the first frame, grouped by the frame at which they break
     UsdGeom.Scope.Define(stage, "/World/Cement")
-    cem = (traj.link_type == 3) & traj.intact_at(traj.step[frames[0]])
+    cem = (traj.link_type == CEMENT) & traj.intact_at(traj.step[frames[0]])
     cem &= ~(traj.hidden[traj.pairs[:, 0]] | traj.hidden[traj.pairs[:, 1]]) if len(traj.pairs) else cem
     bf = _break_frame(traj, frames)
     groups = []

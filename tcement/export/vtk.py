@@ -16,9 +16,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from ..links import CEMENT
 from .errors import require
-
-CEMENT = 3
 
 
 def _zone(traj, x, links):
