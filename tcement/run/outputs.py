@@ -87,8 +87,16 @@ def _json_safe(v):
 
 
 def _csv_text(rows: list, columns: list) -> str:
+    """CSV of ``rows`` (dicts) under ``columns``; a row key that is not a column is an error (a
+    measure added to a row but not to its column list would otherwise vanish from the file)."""
+    known = set(columns)
+    for n, r in enumerate(rows):
+        extra = [k for k in r if k not in known]
+        if extra:
+            raise ValueError(f"CSV row {n} has keys that are not columns: {', '.join(map(str, extra))} "
+                             f"(columns: {', '.join(columns)})")
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
     w.writeheader()
     for r in rows:
         w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else v) for k, v in r.items()})

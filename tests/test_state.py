@@ -1,0 +1,61 @@
+"""tcement/model.py State: every per-step field declared in ``State.FIELDS`` survives a
+snapshot, a checkpoint file and a restore (a field left out of any of them is a silent bug)."""
+
+import numpy as np
+import pytest
+
+import tcement as tc
+from tcement.model import State
+from tcement.run.outputs import CHECKPOINT_VERSION, load_checkpoint, save_checkpoint_files
+
+
+def _pulled_apart_pair(precision="f64"):
+    """Two dumbbell atoms (damped links) cemented end to end and flying apart: by the end of
+    ``_run`` the cement has broken, so every declared field holds values of its own."""
+    b = tc.SceneBuilder()
+    a0 = b.add_masses([[0.0, 0, 0], [0.1, 0, 0]], 1.0, velocities=[[-0.6, 0, 0]] * 2, atom=0)
+    a1 = b.add_masses([[0.2, 0, 0], [0.3, 0, 0]], 1.0, velocities=[[0.6, 0, 0]] * 2, atom=1)
+    b.add_link(a0[0], a0[1], tc.ViscoElastic(stiffness=1e4, damping=1.0))
+    b.add_link(a1[0], a1[1], tc.ViscoElastic(stiffness=1e4, damping=1.0))
+    b.cement(tc.Cement(stiffness=1e3, damping=0.1), contact_distance=0.11)
+    return b.finalize(dt=1e-4, precision=precision, threads=1)
+
+
+def _run(sim):
+    sim.step(400)
+    x = sim.positions()
+    sim.set_positions(x + np.array([0.0, 0.0, 0.5]))  # moves the shared anchor too
+    sim.step(37)
+
+
+def test_a_checkpoint_round_trip_restores_every_declared_state_field(tmp_path):
+    src = _pulled_apart_pair()
+    _run(src)
+    assert src.broken_links() == 1
+    snap = src.get_state()
+    assert set(State.FIELDS) <= set(snap), "a declared field is missing from the snapshot"
+    save_checkpoint_files(tmp_path, {"version": CHECKPOINT_VERSION}, snap, {})
+    _, loaded, _ = load_checkpoint(tmp_path)
+
+    dst = _pulled_apart_pair()
+    for name in State.FIELDS:  # a restore that skipped a field would leave it different
+        assert not np.array_equal(getattr(dst.state, name).to_numpy(), snap[name]), name
+    dst.set_state(loaded)
+    for name in State.FIELDS:
+        np.testing.assert_array_equal(getattr(dst.state, name).to_numpy(), snap[name], err_msg=name)
+    src.step(300)
+    dst.step(300)
+    np.testing.assert_array_equal(dst.positions(), src.positions())
+    src.close()
+    dst.close()
+
+
+def test_a_snapshot_without_a_declared_field_is_refused():
+    sim = _pulled_apart_pair()
+    full = sim.get_state()
+    for name in State.FIELDS:  # refused before anything is written: the same sim serves every field
+        snap = dict(full)
+        del snap[name]
+        with pytest.raises(ValueError, match=name):
+            sim.set_state(snap)
+    sim.close()
