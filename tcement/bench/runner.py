@@ -10,8 +10,7 @@ import subprocess
 import sys
 import time
 
-#: Marks the result line a case subprocess prints on stdout.
-MARK = "BENCH_JSON "
+from .protocol import MARK  # noqa: F401  (the cli prints it)
 
 
 def run_spec(spec: dict):

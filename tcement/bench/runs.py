@@ -112,7 +112,7 @@ def runs(repeats: int = 3, scenes=tuple(SCENES), cells=CELL_VALUES) -> tuple:
                             "fixed_s": v["fixed_s"], "realtime_factor": v["realtime_factor"],
                             "target_realtime": SCENES.get(k), "timings": v["timings"]} for k, v in best.items()}}
     if cells:
-        from .runner import MARK as CASE_MARK
+        from .protocol import MARK as CASE_MARK
 
         cmd = [sys.executable, "-m", "tcement.bench", "_case", json.dumps({"kind": "cells", "values": list(cells)})]
         p = subprocess.run(cmd, capture_output=True, text=True)
