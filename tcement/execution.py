@@ -4,19 +4,34 @@ thread-pool dispatch) or parallel (each step a parallel loop over the masses).
 On Taichi's CPU backend every parallel loop pays a fixed dispatch cost (tens of microseconds on
 the machines we measured), which is more than a whole step of the paper's scenes; large scenes
 still gain from several cores. Unless the caller forces a choice, :func:`make_solver` times both
-on the scene's own kernels for a few launches and keeps the faster, so the choice is a
-measurement, never a guess. Both give the same bits (forces are gathered in a fixed order), so
-the choice changes speed only. On a GPU loops always stay parallel.
+on the scene's own kernels and keeps the faster, so the choice is a measurement, never a guess.
+Both give the same bits (forces are gathered in a fixed order), so the choice changes speed only.
+On a GPU loops always stay parallel.
+
+A measured choice is kept in the user's cache folder (:mod:`tcement.usercache`), by machine and
+scene shape, so later processes compile only the kernel they use. Because it is measured once,
+the measurement can be careful: the two candidates are timed in alternation, several rounds of
+``MEASURE_S`` each, and the best round of each is compared (a busy machine slows some rounds,
+rarely all of them). The parallel kernel is not even compiled when a parallel step could not be
+faster: a serial step is shorter than half of one loop dispatch (measured at the same time)
+beyond its share of the cores.
 """
 
 from __future__ import annotations
 
 import time
 
+from . import usercache
+
 
 EXECUTIONS = ("auto", "serial", "parallel")
-#: Wall time (s) each candidate is timed for at finalize, after its compile.
-MEASURE_S = 0.03
+#: Wall time (s) of one timed round of a candidate, and the rounds of each (alternating).
+MEASURE_S = 0.05
+ROUNDS = 4
+#: A parallel step is not tried when a serial one beyond its share of the cores is below this
+#: fraction of one loop dispatch (the probe measures dispatch on near-empty loops, a little more
+#: than the step kernel pays: measured 60-90 us against 40 on the 1,600-mass lattice here).
+DISPATCH_MARGIN = 0.5
 
 
 def _snapshot(state) -> dict:
@@ -28,22 +43,39 @@ def _restore(state, snap: dict) -> None:
     state.dirty = True
 
 
-def _time_per_step(solver, state, snap, unit: int) -> float:
-    """Seconds per step of ``solver`` from the state ``snap`` (compiled first; best of 3)."""
-    solver.advance(unit)  # compile
+def _round(solver, state, snap, unit: int, reps: int) -> float:
+    """Seconds per step of one timed round of ``reps`` launches from the state ``snap``."""
     _restore(state, snap)
-    best = float("inf")
+    solver._prepare()  # outside the timing: it refreshes the damped lengths after the restore
+    t0 = time.perf_counter()
+    solver.advance(unit * reps)
+    return (time.perf_counter() - t0) / (unit * reps)
+
+
+def _reps(solver, state, snap, unit: int) -> int:
+    """Launches of ``unit`` steps in a round of about MEASURE_S (the solver is compiled)."""
+    _restore(state, snap)
+    solver._prepare()
     t0 = time.perf_counter()
     solver.advance(unit)
-    one = max(time.perf_counter() - t0, 1e-7)
-    reps = max(1, int(MEASURE_S / 3 / one))
-    for _ in range(3):
-        _restore(state, snap)
-        solver._prepare()  # outside the timing: it refreshes the damped lengths after the restore
-        t0 = time.perf_counter()
-        solver.advance(unit * reps)
-        best = min(best, (time.perf_counter() - t0) / (unit * reps))
-    return best
+    return max(1, int(MEASURE_S / max(time.perf_counter() - t0, 1e-7)))
+
+
+def _time_per_step(solver, state, snap, unit: int) -> float:
+    """Seconds per step of ``solver`` alone (best of ROUNDS rounds)."""
+    solver.compile()
+    reps = _reps(solver, state, snap, unit)
+    return min(_round(solver, state, snap, unit, reps) for _ in range(ROUNDS))
+
+
+def _race(a, b, state, snap, unit: int) -> tuple:
+    """Seconds per step of solvers ``a`` and ``b`` timed in alternating rounds (best of each)."""
+    ra, rb = _reps(a, state, snap, unit), _reps(b, state, snap, unit)
+    ta = tb = float("inf")
+    for _ in range(ROUNDS):
+        ta = min(ta, _round(a, state, snap, unit, ra))
+        tb = min(tb, _round(b, state, snap, unit, rb))
+    return ta, tb
 
 
 _DISPATCH: dict = {}
@@ -149,41 +181,85 @@ def make_solver(model, state, dt, substeps, builder, arch="cpu", threads=None, e
     if known is not None:
         info.update(known, reason=known["reason"] + " (measured on this scene's shape earlier in this process)")
         return build(known["mode"]), info
+    disk = _disk_key(key)
+    stored = _stored_choice(disk)
+    if stored is not None:
+        info.update(stored, reason=stored["reason"] + " (measured on this machine before: "
+                                                      f"{usercache.cache_dir()})")
+        _CHOICES[key] = dict(info)
+        return build(stored["mode"]), info
     snap = _snapshot(state)
     fused = max(1, int(substeps))
     ser = build("serial")
     capacity = (ser.env.capacity, ser.env.list_capacity) if ser.contacts is not None else None
     t_ser = _time_per_step(ser, state, snap, fused)
     _restore(state, snap)
-    info["serial_us_per_step"] = round(t_ser * 1e6, 2)
     cores = runtime_threads()
     c = dispatch_cost()
     info["dispatch_us_per_loop"] = round(c * 1e6, 2)
-    if t_ser * (1.0 - 1.0 / cores) <= c:
+    if t_ser * (1.0 - 1.0 / cores) <= DISPATCH_MARGIN * c:
         # A parallel step has at least one parallel loop over the masses: even with a perfect
-        # split of the work over the cores it costs t_ser / cores + c >= t_ser.
+        # split of the work over the cores it costs t_ser / cores + (a loop dispatch) > t_ser.
+        info["serial_us_per_step"] = round(t_ser * 1e6, 2)
         info.update(mode="serial", reason=f"measured: a serial step takes {t_ser * 1e6:.1f} us; a parallel one "
                                           f"cannot beat {t_ser * 1e6 / cores:.1f} us of work on {cores} cores "
-                                          f"+ {c * 1e6:.1f} us of loop dispatch")
-        _reset(ser, capacity)
-        _CHOICES[key] = dict(info)
-        return ser, info
-    par = build("parallel")
-    t_par = _time_per_step(par, state, snap, fused)
-    _restore(state, snap)
-    info["parallel_us_per_step"] = round(t_par * 1e6, 2)
-    if t_ser <= t_par:
-        keep, drop = ser, par
-        info.update(mode="serial", reason=f"measured: serial {t_ser * 1e6:.1f} us/step against parallel "
-                                          f"{t_par * 1e6:.1f}")
+                                          f"+ a loop dispatch (~{c * 1e6:.1f} us)")
+        keep = ser
     else:
-        keep, drop = par, ser
-        info.update(mode="parallel", reason=f"measured: parallel {t_par * 1e6:.1f} us/step against serial "
-                                            f"{t_ser * 1e6:.1f}")
-    drop.destroy()
+        par = build("parallel")
+        par.compile()
+        t_ser, t_par = _race(ser, par, state, snap, fused)
+        _restore(state, snap)
+        info["serial_us_per_step"] = round(t_ser * 1e6, 2)
+        info["parallel_us_per_step"] = round(t_par * 1e6, 2)
+        if t_ser <= t_par:
+            keep, drop = ser, par
+            info.update(mode="serial", reason=f"measured: serial {t_ser * 1e6:.1f} us/step against parallel "
+                                              f"{t_par * 1e6:.1f}")
+        else:
+            keep, drop = par, ser
+            info.update(mode="parallel", reason=f"measured: parallel {t_par * 1e6:.1f} us/step against serial "
+                                                f"{t_ser * 1e6:.1f}")
+        drop.destroy()
     _reset(keep, capacity)
     _CHOICES[key] = dict(info)
+    usercache.put(KIND, disk, {k: v for k, v in info.items() if k not in ("threads", "arch")})
     return keep, info
+
+
+#: The user-cache entries of measured choices (see :mod:`tcement.usercache`).
+KIND = "execution"
+_SOURCES: list = []
+
+
+def _kernel_sources() -> str:
+    """A hash of the code the step's cost depends on (a changed kernel measures again)."""
+    if not _SOURCES:
+        import hashlib
+        from pathlib import Path
+
+        root = Path(__file__).resolve().parent
+        h = hashlib.sha256()
+        for p in [root / "solver.py", root / "model.py", *sorted((root / "environment").glob("*.py"))]:
+            try:
+                h.update(p.read_bytes())
+            except OSError:
+                pass
+        _SOURCES.append(h.hexdigest()[:16])
+    return _SOURCES[0]
+
+
+def _disk_key(key: tuple) -> str:
+    """The shape key without the runtime generation, with the runtime's threads and the kernels'
+    code: what a choice measured in another process on this machine must match."""
+    return "|".join(str(v) for v in key[1:]) + f"|threads={runtime_threads()}|code={_kernel_sources()}"
+
+
+def _stored_choice(disk: str) -> dict | None:
+    got = usercache.get(KIND, disk)
+    if isinstance(got, dict) and got.get("mode") in ("serial", "parallel") and isinstance(got.get("reason"), str):
+        return got
+    return None
 
 
 def runtime_threads() -> int:

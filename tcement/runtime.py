@@ -37,14 +37,10 @@ OFFLINE_CACHE_BYTES = 1 << 30
 
 
 def offline_cache_dir() -> str | None:
-    """tcement's own folder for Taichi's offline cache (``<user cache>/tcement/taichi-<version>``),
-    or None when the user chose one with Taichi's ``TI_OFFLINE_CACHE_FILE_PATH``."""
-    if os.environ.get("TI_OFFLINE_CACHE_FILE_PATH"):
-        return None
-    from .usercache import cache_dir
+    """tcement's own folder for Taichi's offline cache (see :func:`tcement.usercache.taichi_cache_dir`)."""
+    from .usercache import taichi_cache_dir
 
-    version = ".".join(str(v) for v in tuple(getattr(ti, "__version__", ())))
-    return str(cache_dir() / f"taichi-{version or 'unknown'}")
+    return taichi_cache_dir()
 
 
 def clear_stale_cache_lock(cache_dir: str | None = None) -> bool:

@@ -100,6 +100,7 @@ class Simulation:
         state = State(model, builder.positions(), builder.velocities(), dt, anchors=anchors)
         solver, info = make_solver(model, state, dt, substeps, builder, arch=arch, threads=threads,
                                    execution=execution)
+        solver.compile()
         return cls(model, state, solver, builder, dt, arch, threads, report, execution=info)
 
     def _check_alive(self) -> None:
@@ -358,6 +359,7 @@ class Simulation:
         self.state.invalidate()
         self.solver = Solver(self.model, self.state, self.dt, substeps=substeps, builder=b, execution=mode,
                              gpu=self.arch != "cpu")
+        self.solver.compile()
         self._report = report
         return new
 

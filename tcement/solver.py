@@ -357,6 +357,15 @@ class Solver:
         work = self.model.n_entries + self.model.n
         return int(max(16, min(SERIAL_CHUNK, SERIAL_WORK // max(1, work))))
 
+    def compile(self) -> None:
+        """Compile the step kernel without stepping: bring the damped lengths up to date (what the
+        first step does anyway) and launch the kernel for zero steps, which does nothing but
+        makes Taichi compile it (or load it from its offline cache). Then the first steps are
+        timed as stepping, and a run's summary puts the compile where it belongs."""
+        S = self.state
+        self._prepare()
+        self._advance(S.b_cur, S.step, 0)
+
     def compile_kernels(self) -> int:
         """Compile the step kernel (and the damped-length initialiser) by launching it once;
         advances the state by the steps taken (returned). For benchmarks that time stepping."""

@@ -30,6 +30,23 @@ def cache_dir() -> Path:
     return Path(base) / "tcement"
 
 
+def taichi_cache_dir() -> str | None:
+    """The folder of Taichi's offline cache for tcement's runs: ``$TCEMENT_TAICHI_CACHE_DIR``, else
+    ``<cache_dir()>/taichi-<taichi version>``; None when the user chose one for Taichi itself with
+    ``TI_OFFLINE_CACHE_FILE_PATH`` (Taichi applies it)."""
+    if os.environ.get("TI_OFFLINE_CACHE_FILE_PATH"):
+        return None
+    if os.environ.get("TCEMENT_TAICHI_CACHE_DIR"):
+        return os.environ["TCEMENT_TAICHI_CACHE_DIR"]
+    try:
+        from importlib.metadata import version
+
+        taichi = version("taichi")
+    except Exception:
+        taichi = "unknown"
+    return str(cache_dir() / f"taichi-{taichi}")
+
+
 def cpu_model() -> str:
     """The CPU's model name (/proc/cpuinfo; the platform's processor string elsewhere)."""
     try:

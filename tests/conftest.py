@@ -1,7 +1,23 @@
 """Shared test helpers."""
 
+import os
+import tempfile
+
 import numpy as np
 import pytest
+
+
+def pytest_configure(config):
+    """The tests keep what they measure (the execution choices) in a folder of their own, never
+    in the user's cache, but share Taichi's compiled kernels with the user's runs (its offline
+    cache is keyed by the kernels' code, so sharing it changes no result, only the compile time).
+    Subprocesses the tests start inherit both."""
+    from tcement import usercache
+
+    taichi = usercache.taichi_cache_dir()  # the user's, before the folder below replaces theirs
+    if taichi is not None:
+        os.environ["TCEMENT_TAICHI_CACHE_DIR"] = taichi
+    os.environ["TCEMENT_CACHE_DIR"] = tempfile.mkdtemp(prefix="tcement-test-cache-")
 
 
 class BobEnergy:

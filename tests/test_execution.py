@@ -7,12 +7,13 @@ import tcement as tc
 from tcement import execution
 
 
-def test_a_finalize_with_other_substeps_measures_the_choice_afresh(monkeypatch):
+def test_a_finalize_with_other_substeps_measures_the_choice_afresh(monkeypatch, tmp_path):
     """The cost of a step depends on ``substeps`` (steps fused in one launch), so a second finalize
     of the same scene with another ``substeps`` times the kernels again; one with the first
     ``substeps`` again reuses the first choice without timing anything. Timing leaves the state
     as it was given: stepping then gives the bits of the scene that was not timed."""
     monkeypatch.setattr(execution, "_CHOICES", {})  # nothing measured earlier in this process counts
+    monkeypatch.setenv("TCEMENT_CACHE_DIR", str(tmp_path))  # nor on this machine
     timed = []
     orig = execution._time_per_step
 
@@ -41,3 +42,45 @@ def test_a_finalize_with_other_substeps_measures_the_choice_afresh(monkeypatch):
     for sim in sims[:2]:
         assert np.array_equal(sim.positions(), sims[2].positions())
         assert np.array_equal(sim.previous_positions(), sims[2].previous_positions())
+
+
+def test_a_measured_choice_is_kept_on_disk_and_a_later_process_compiles_only_its_kernel(monkeypatch, tmp_path):
+    """The choice measured at one finalize is stored in the user cache (by machine and scene shape);
+    a later process (its in-process memory empty) builds only the stored mode's solver and times
+    nothing; a change of the kernels' code measures again."""
+    from tcement import solver as S
+    from tcement import usercache
+
+    monkeypatch.setenv("TCEMENT_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(execution, "_CHOICES", {})
+    timed, built = [], []
+    orig_time, orig_init = execution._time_per_step, S.Solver.__init__
+
+    def spy_time(solver, state, snap, unit):
+        timed.append(solver.execution)
+        return orig_time(solver, state, snap, unit)
+
+    def spy_init(self, *a, **kw):
+        built.append(kw.get("execution"))
+        orig_init(self, *a, **kw)
+
+    monkeypatch.setattr(execution, "_time_per_step", spy_time)
+    monkeypatch.setattr(S.Solver, "__init__", spy_init)
+    b = tc.SceneBuilder()
+    b.add_atom(tc.atoms.cube(mesh=0.02), position=(0.0, 0.0, 0.011))
+    first = b.finalize(dt=1e-4, substeps=3)
+    assert timed and first.execution["mode"] in ("serial", "parallel")
+    stored = usercache.load(execution.KIND)
+    assert len(stored) == 1 and next(iter(stored.values()))["mode"] == first.execution["mode"]
+    monkeypatch.setattr(execution, "_CHOICES", {})  # a new process: nothing in memory
+    timed.clear()
+    built.clear()
+    second = b.finalize(dt=1e-4, substeps=3)
+    assert timed == [] and built == [first.execution["mode"]]
+    assert second.execution["mode"] == first.execution["mode"]
+    assert "measured on this machine before" in second.execution["reason"]
+    assert second.execution["serial_us_per_step"] == first.execution["serial_us_per_step"]
+    monkeypatch.setattr(execution, "_CHOICES", {})
+    monkeypatch.setattr(execution, "_SOURCES", ["other kernels"])
+    b.finalize(dt=1e-4, substeps=3)
+    assert timed and len(usercache.load(execution.KIND)) == 2

@@ -158,6 +158,7 @@ def test_the_cheaper_taichi_front_end_decides_and_reports_as_taichi_does():
 def test_taichi_keeps_its_kernels_in_tcements_cache_folder(tmp_path, monkeypatch):
     monkeypatch.setenv("TCEMENT_CACHE_DIR", str(tmp_path))
     monkeypatch.delenv("TI_OFFLINE_CACHE_FILE_PATH", raising=False)
+    monkeypatch.delenv("TCEMENT_TAICHI_CACHE_DIR", raising=False)  # (the tests' own setting)
     assert runtime.offline_cache_dir() == str(tmp_path / "taichi-1.7.4")
     monkeypatch.setenv("TI_OFFLINE_CACHE_FILE_PATH", "/somewhere/else")
     assert runtime.offline_cache_dir() is None  # the user's choice is Taichi's to apply
