@@ -83,15 +83,17 @@ _DISPATCH: dict = {}
 _CHOICES: dict = {}
 
 
-def _shape_key(model, builder, substeps, anchors="shared") -> tuple:
+def _shape_key(builder, precision, substeps, anchors="shared") -> tuple:
     """What the cost of a step depends on: masses, link entries and types, damping, precision,
     the environment's parts, steps per launch, the state's anchors and the runtime (a rebuilt
-    runtime measures again)."""
+    runtime measures again). From the builder alone (numpy)."""
     from . import runtime
+    from .model import Model
 
+    _, n, nl, types, damped, _ = Model.shape_of(builder, precision)
     c = builder.collisions
-    return (runtime.generation(), model.n, model.n_entries, tuple(model.types_present), model.has_damping,
-            model.precision, builder.ground is not None, c is not None and c.broad_phase,
+    return (runtime.generation(), n, 2 * nl, tuple(types), damped,
+            precision, builder.ground is not None, c is not None and c.broad_phase,
             float(builder.radii(c.radius).max()) / c.radius if c is not None else 0.0,
             any(k is not None for _, k, _ in builder.fastened), int(substeps), anchors)
 
@@ -146,48 +148,61 @@ def _reset(solver, capacity) -> None:
         solver.contacts.reset()
 
 
-def make_solver(model, state, dt, substeps, builder, arch="cpu", threads=None, execution="auto"):
-    """Build the solver of a finalized scene and say how it executes. ``execution``: "auto"
-    (``threads=1`` means serial, ``threads>=2`` parallel, otherwise timed), "serial" or
-    "parallel". Returns ``(solver, info)``; info holds ``mode``, ``reason``, ``threads`` and,
-    when timed, ``serial_us_per_step`` and ``parallel_us_per_step``. The state is left exactly
-    as it was given."""
-    from .solver import Solver
-
+def choose(builder, precision, substeps, arch="cpu", threads=None, execution="auto", anchors="shared"):
+    """The execution of a scene when it is known without timing anything (a GPU, a requested
+    mode, a thread count, or a choice measured for this shape earlier in this process or on
+    this machine): the info dict of :func:`make_solver` (``mode``, ``reason``, ...), else None."""
     if execution not in EXECUTIONS:
         raise ValueError(f"execution must be one of {EXECUTIONS}, got {execution!r}")
-    gpu = arch != "cpu"
     info = {"mode": None, "reason": None, "threads": threads, "arch": arch}
-
-    def build(mode):
-        return Solver(model, state, dt, substeps=substeps, builder=builder, execution=mode, gpu=gpu)
-
-    if gpu:
+    if arch != "cpu":
         if execution == "serial":
             raise ValueError("execution 'serial' is for the CPU; on a GPU the loops stay parallel")
         info.update(mode="parallel", reason=f"arch {arch}: GPU loops are parallel")
-        return build("parallel"), info
+        return info
     if execution != "auto":
         info.update(mode=execution, reason="requested")
-        return build(execution), info
+        return info
     if threads == 1:
         info.update(mode="serial", reason="threads=1: a parallel loop on one thread only adds its dispatch cost")
-        return build("serial"), info
+        return info
     if threads is not None:
         info.update(mode="parallel", reason=f"threads={threads} requested")
-        return build("parallel"), info
-    key = _shape_key(model, builder, substeps, state.anchors)
+        return info
+    key = _shape_key(builder, precision, substeps, anchors)
     known = _CHOICES.get(key)
     if known is not None:
         info.update(known, reason=known["reason"] + " (measured on this scene's shape earlier in this process)")
-        return build(known["mode"]), info
-    disk = _disk_key(key)
-    stored = _stored_choice(disk)
+        return info
+    stored = _stored_choice(_disk_key(key))
     if stored is not None:
         info.update(stored, reason=stored["reason"] + " (measured on this machine before: "
                                                       f"{usercache.cache_dir()})")
         _CHOICES[key] = dict(info)
-        return build(stored["mode"]), info
+        return info
+    return None
+
+
+def make_solver(model, state, dt, substeps, builder, arch="cpu", threads=None, execution="auto", info=None):
+    """Build the solver of a finalized scene and say how it executes. ``execution``: "auto"
+    (``threads=1`` means serial, ``threads>=2`` parallel, otherwise timed), "serial" or
+    "parallel"; ``info``: what :func:`choose` already decided. Returns ``(solver, info)``; info
+    holds ``mode``, ``reason``, ``threads`` and, when timed, ``serial_us_per_step`` and
+    ``parallel_us_per_step``. The state is left exactly as it was given."""
+    from .solver import Solver
+
+    gpu = arch != "cpu"
+
+    def build(mode):
+        return Solver(model, state, dt, substeps=substeps, builder=builder, execution=mode, gpu=gpu)
+
+    if info is None:
+        info = choose(builder, model.precision, substeps, arch, threads, execution, state.anchors)
+    if info is not None:
+        return build(info["mode"]), info
+    info = {"mode": None, "reason": None, "threads": threads, "arch": arch}
+    key = _shape_key(builder, model.precision, substeps, state.anchors)
+    disk = _disk_key(key)
     snap = _snapshot(state)
     fused = max(1, int(substeps))
     ser = build("serial")
@@ -274,4 +289,4 @@ def runtime_threads() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-__all__ = ["EXECUTIONS", "make_solver", "dispatch_cost", "runtime_threads"]
+__all__ = ["EXECUTIONS", "choose", "make_solver", "dispatch_cost", "runtime_threads"]

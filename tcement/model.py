@@ -86,25 +86,41 @@ class Model:
     def __init__(self, builder, precision: str = "f32"):
         self.precision = precision
         self.real = real_type(precision)
+        self._describe(builder)
+        self._allocate()
+        self._upload = None
+        self._fill()
+
+    @staticmethod
+    def shape_of(builder, precision: str) -> tuple:
+        """What the fields' sizes and the step kernels' compiled-in flags depend on: precision,
+        masses, links, the link types present, whether any link is damped and the medium."""
+        t = builder.link_table()
+        types = tuple(sorted(set(int(v) for v in np.unique(t.type)))) if t.count else ()
+        return (precision, int(builder.mass_count), int(t.count), types, bool(t.count and np.any(t.z > 0)),
+                builder.medium_damping > 0.0)
+
+    @property
+    def shape(self) -> tuple:
+        return (self.precision, self.n, self.nl, tuple(self.types_present), self.has_damping, self.medium_damping > 0.0)
+
+    def _describe(self, builder) -> None:
+        """The numpy side: counts, the link table, the CSR adjacency and the per-mass arrays."""
         self.n = builder.mass_count
         table = builder.link_table()
         self.links = table
         self.nl = table.count
+        self.n_entries = 2 * self.nl
         self.gravity = builder.gravity.copy()
         self.medium_damping = builder.medium_damping
-        m = builder.masses()
-        fixed = builder.fixed()
-        self.np = {
-            "mass": m,
-            "fixed": fixed,
-            "atom": builder.atom_ids(),
-        }
+        self.np = {"mass": builder.masses(), "fixed": builder.fixed(), "atom": builder.atom_ids()}
         self.types_present = sorted(set(int(t) for t in np.unique(table.type))) if self.nl else []
         self.has_damping = bool(self.nl and np.any(table.z > 0))
         self.has_cement = L.CEMENT in self.types_present
         start, nbr, lid = build_csr(self.n, table.pairs if self.nl else np.zeros((0, 2), np.int64))
         self.np.update(csr_start=start, entry_nbr=nbr, entry_link=lid)
 
+    def _allocate(self) -> None:
         fb = ti.FieldsBuilder()
         R = self.real
         self.mass = _field(fb, R, self.n)
@@ -112,8 +128,7 @@ class Model:
         self.mass_fixed = _field(fb, ti.i32, self.n)
         self.mass_atom = _field(fb, ti.i32, self.n)
         self.csr_start = _field(fb, ti.i32, self.n + 1)
-        ne = 2 * self.nl
-        self.n_entries = ne
+        ne = self.n_entries
         self.entry_nbr = _field(fb, ti.i32, ne)
         self.entry_link = _field(fb, ti.i32, ne)
         self.entry_type = _field(fb, ti.i32, ne)
@@ -130,11 +145,16 @@ class Model:
         self.link_dfree = _field(fb, R, nc)
         self._tree = fb.finalize()
 
+    def _fill(self) -> None:
+        """Write every field, in one kernel (a from_numpy per field would compile one copy kernel
+        each: about 20 ms a field here); numpy rounds the values to the model's precision first."""
+        table, m, fixed = self.links, self.np["mass"], self.np["fixed"]
+        start, nbr, lid = self.np["csr_start"], self.np["entry_nbr"], self.np["entry_link"]
+        ne = self.n_entries
+        nc = self.nl if self.has_cement else 1
         inv = np.where(fixed, 0.0, 1.0 / m)
-        rt = np.float32 if precision == "f32" else np.float64
+        rt = np.float32 if self.precision == "f32" else np.float64
         i32 = np.int32
-        # one kernel writes every field (a from_numpy per field would compile one copy kernel each:
-        # about 20 ms a field here); the values are rounded to the model's precision by numpy first
         per_mass_real = np.zeros((max(self.n, 1), 2), rt)
         per_mass_real[: self.n] = np.column_stack([m, inv])
         per_mass_int = np.zeros((self.n + 1, 3), i32)
@@ -151,9 +171,19 @@ class Model:
             l_int[: self.nl] = table.pairs
             if self.has_cement:
                 l_real[: self.nl] = np.column_stack([table.kc, table.kr, table.dpeak, table.dbreak, table.dfree])
-        from .model_upload import upload_kernel
+        if self._upload is None:
+            from .model_upload import upload_kernel
 
-        upload_kernel(self)(per_mass_real, per_mass_int, e_real, e_int, l_real, l_int)
+            self._upload = upload_kernel(self)
+        self._upload(per_mass_real, per_mass_int, e_real, e_int, l_real, l_int)
+
+    def refill(self, builder) -> None:
+        """Take the values of another scene of the same :meth:`shape_of` into these fields (its
+        kernels, compiled for these fields, then serve that scene too)."""
+        if Model.shape_of(builder, self.precision) != self.shape:
+            raise ValueError("refill: the scene's shape differs from this model's")
+        self._describe(builder)
+        self._fill()
 
     def destroy(self) -> None:
         if self._tree is not None:
@@ -230,6 +260,18 @@ class State:
         self.cur = 0  # buffer of step n; the other one receives step n+1
         self.step = 0
         self.link_break_step.fill(-1)
+        self.blowup[None] = np.iinfo(np.int64).max
+        self.set(positions, positions - velocities * dt)
+
+    def reset(self, positions: np.ndarray, velocities: np.ndarray, dt: float) -> None:
+        """Back to the state of a new one at ``positions`` with ``velocities`` (m/s): every field
+        as a fresh State has it (what a scene reusing these fields needs to give the same bits)."""
+        self.cur = 0
+        self.step = 0
+        self.link_state.fill(0)
+        self.link_break_step.fill(-1)
+        self.link_break_pos.fill(0)
+        self.entry_dprev.fill(0)
         self.blowup[None] = np.iinfo(np.int64).max
         self.set(positions, positions - velocities * dt)
 

@@ -91,19 +91,43 @@ class Simulation:
                 f"{stability.describe_mass_links(i, builder.link_table())}). "
                 f"Use dt <= {report.dt_max:.6g} s."
             )
-        from .execution import EXECUTIONS, make_solver
+        from .execution import EXECUTIONS, choose
 
         if execution not in EXECUTIONS:
             raise ValueError(f"execution must be one of {EXECUTIONS}, got {execution!r}")
         runtime.ensure(arch, threads)
-        model = Model(builder, precision)
-        state = State(model, builder.positions(), builder.velocities(), dt, anchors=anchors)
-        solver, info = make_solver(model, state, dt, substeps, builder, arch=arch, threads=threads,
-                                   execution=execution)
-        solver.compile()
+        info = choose(builder, precision, substeps, arch, threads, execution, anchors)
+        model, state, solver, info = cls._acquire(builder, precision, anchors, dt, substeps, arch, threads, execution,
+                                                  info, builder.positions(), builder.velocities())
         return cls(model, state, solver, builder, dt, arch, threads, report, execution=info)
 
+    @staticmethod
+    def _acquire(builder, precision, anchors, dt, substeps, arch, threads, execution, info, positions, velocities):
+        """(model, state, solver, execution info) for ``builder``: the slot of a closed simulation
+        of the same shape refilled with this scene's values when one waits (nothing to compile,
+        see :mod:`tcement.slots`), else new ones, compiled now."""
+        from . import slots
+        from .execution import make_solver
+
+        if info is not None:
+            slot = slots.take(slots.shape_key(builder, precision, anchors, info["mode"], substeps, arch != "cpu"))
+            if slot is not None:
+                model, state, solver = slot
+                model.refill(builder)
+                state.reset(positions, velocities, dt)
+                solver.refill(builder, dt)
+                solver.compile()  # the damped lengths of the new state (the kernels are compiled)
+                return model, state, solver, dict(info, kernels="reused")
+        model = Model(builder, precision)
+        state = State(model, positions, velocities, dt, anchors=anchors)
+        solver, info = make_solver(model, state, dt, substeps, builder, arch=arch, threads=threads,
+                                   execution=execution, info=info)
+        solver.compile()
+        return model, state, solver, dict(info, kernels="compiled")
+
     def _check_alive(self) -> None:
+        if getattr(self, "_closed", False):
+            raise RuntimeError("this simulation was closed: its fields may serve another scene now")
         if self._generation != runtime.generation():
             raise RuntimeError(
                 "Taichi was re-initialised (another arch or thread count) after this simulation "
@@ -341,12 +365,16 @@ class Simulation:
         per_link = {name: getattr(self.state, name).to_numpy()[:nl_old] for name in State.LINK_FIELDS}
         step, blow = self.state.step, int(self.state.blowup[None])
         substeps = self.solver.fused
-        mode = self.solver.execution
-        self.solver.destroy()
-        self.state.destroy()
-        self.model.destroy()
-        self.model = Model(b, self.model.precision)
-        self.state = State(self.model, x, np.zeros_like(x), self.dt, anchors=self.state.anchors)
+        precision, anchors = self.model.precision, self.state.anchors
+        from . import slots
+
+        # the old fields wait for a scene of their shape (the next cell's construction stage)
+        slots.give(self.model, self.state, self.solver)
+        info = dict(self.execution)
+        self.model, self.state, self.solver, info = self._acquire(
+            b, precision, anchors, self.dt, substeps, self.arch, self.threads, info["mode"], info, x,
+            np.zeros_like(x))
+        self.execution = info
         self.state.set(x, xp)
         self.state.step = step
         self.state.blowup[None] = blow
@@ -357,9 +385,7 @@ class Simulation:
                 buf[:nl_old] = arr
                 f.from_numpy(buf)
         self.state.invalidate()
-        self.solver = Solver(self.model, self.state, self.dt, substeps=substeps, builder=b, execution=mode,
-                             gpu=self.arch != "cpu")
-        self.solver.compile()
+        self.state.dirty = True  # the damped lengths and the contact lists of these positions
         self._report = report
         return new
 
@@ -459,8 +485,13 @@ class Simulation:
         return self.model.nl
 
     def close(self) -> None:
-        """Free the Taichi fields of this simulation."""
+        """Done with this simulation: its fields and compiled kernels wait for the next scene of
+        the same shape in this process (:mod:`tcement.slots`), which then compiles nothing; the
+        simulation itself can no longer be used."""
+        if getattr(self, "_closed", False):
+            return
+        self._closed = True
         if self._generation == runtime.generation():
-            self.solver.destroy()
-            self.state.destroy()
-            self.model.destroy()
+            from . import slots
+
+            slots.give(self.model, self.state, self.solver)

@@ -102,10 +102,7 @@ class Solver:
         M, S = self.model, self.state
         R = M.real
         n = M.n
-        T = self.dt
-        gx, gy, gz = (float(v) for v in M.gravity)
-        med = float(M.medium_damping)
-        has_med = med > 0.0
+        has_med = M.medium_damping > 0.0
         types = set(M.types_present)
         single_type = len(types) == 1
         single_code = min(types) if types else 0
@@ -123,8 +120,8 @@ class Solver:
         consts = ti.field(R)
         fb.dense(ti.i, 8).place(consts)
         self._tree = fb.finalize()
-        consts.from_numpy(np.array([T, T * T, 1.0 / T, gx, gy, gz, med, 0.0], dtype=consts.to_numpy().dtype))
         self.consts = consts
+        self._fill_consts()
         env = self.env
         has_env = env is not None and env.active
         has_contacts = has_env and env.has_contacts
@@ -306,6 +303,30 @@ class Solver:
                 return out
 
             self._advance = advance_fused
+
+    def _fill_consts(self) -> None:
+        M, T = self.model, self.dt
+        gx, gy, gz = (float(v) for v in M.gravity)
+        rt = np.float32 if M.precision == "f32" else np.float64
+        self.consts.from_numpy(np.array([T, T * T, 1.0 / T, gx, gy, gz, float(M.medium_damping), 0.0], dtype=rt))
+
+    @property
+    def shape(self) -> tuple:
+        """What this solver's fields and compiled kernels fit: its model's, state's and
+        environment's shapes, the execution, steps per launch and the device."""
+        env = self.env.shape if self.env is not None else None
+        return (self.model.shape, self.state.anchors, env, self.execution, self.fused, self.gpu)
+
+    def refill(self, builder, dt) -> None:
+        """Serve another scene of the same shape with these kernels: the model and state have
+        taken its values already; the constants and the environment take them here."""
+        self.builder = builder
+        self.dt = float(dt)
+        self._fill_consts()
+        if self.env is not None:
+            self.env.refill(builder, dt)
+        for k in self.launches:
+            self.launches[k] = 0
 
     def destroy(self) -> None:
         """Free this solver's own fields (constants and environment); the model and state stay."""

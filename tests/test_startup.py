@@ -180,3 +180,56 @@ def test_the_user_cache_keeps_entries_per_machine_and_survives_a_bad_file(tmp_pa
     monkeypatch.setenv("TCEMENT_CACHE_DIR", str(tmp_path))
     assert usercache.load("execution") == {} and usercache.put("execution", "c", 3)
     assert usercache.get("execution", "c") == 3
+
+
+def test_a_second_finalize_of_the_same_shape_compiles_nothing_and_gives_the_same_bits(monkeypatch):
+    """A closed simulation's fields and kernels serve the next scene of the same shape (another
+    cement, the same masses and links): its finalize and steps compile no kernel at all, and it
+    gives bit for bit the state of a scene built on new fields."""
+    import numpy as np
+    import yaml
+    from taichi.lang import kernel_impl
+
+    from tcement import slots
+    from tcement.config import parse_config
+    from tcement.scenes import build_scene
+
+    compiled = []
+    real = kernel_impl.Kernel.materialize
+
+    def count(self, key=None, args=None, arg_features=None):
+        if (key if key is not None else (self.func, 0, self.autodiff_mode)) not in self.compiled_kernels:
+            compiled.append(self.func.__name__)
+        return real(self, key, args, arg_features)
+
+    monkeypatch.setattr(kernel_impl.Kernel, "materialize", count)
+
+    def cfg(stiffness):
+        c = yaml.safe_load(DROP)
+        c["cement"]["stiffness"] = stiffness
+        c["environment"] = {"collisions": {"stiffness": 5000, "damping": 0.2}}
+        return parse_config(c, source="<drop>")
+
+    def run(stiffness):
+        sim = build_scene(cfg(stiffness))
+        sim.step(300)
+        x = sim.positions()
+        x[sim.model.np["atom"] == 1, 0] += 0.004  # pull the second cube: some cement breaks
+        sim.set_positions(x)
+        sim.step(200)
+        out = (sim.get_state(), sim.break_log(), sim.execution)
+        sim.close()
+        return out
+
+    first_state, first_breaks, first_exec = run(500.0)
+    assert first_breaks and first_exec["kernels"] in ("compiled", "reused")
+    _, other_breaks, other_exec = run(80.0)  # other values, the same shape: its slot is first's
+    assert other_exec["kernels"] == "reused" and other_breaks != first_breaks
+    before = len(compiled)
+    again_state, again_breaks, again_exec = run(500.0)
+    assert again_exec["kernels"] == "reused" and compiled[before:] == []
+    assert again_breaks == first_breaks
+    assert set(again_state) == set(first_state)
+    for k, v in first_state.items():
+        assert np.array_equal(np.asarray(again_state[k]), np.asarray(v)), k
+    assert slots.waiting() >= 1

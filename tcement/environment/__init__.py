@@ -27,6 +27,32 @@ class Environment:
         self.list_capacity = self.contacts.list_capacity if self.has_contacts else 1
         self.grid_growths = 0
 
+    @staticmethod
+    def shape_of(builder, has_cement: bool, capacity=None, list_capacity=None):
+        """What the environment's fields and compiled-in parts depend on (None: no environment)."""
+        from .contacts import ContactGrid
+        from .ground import Supports
+
+        if not needed(builder):
+            return None
+        grid = (ContactGrid.shape_of(builder, has_cement, capacity, list_capacity)
+                if builder.collisions is not None else None)
+        return (Supports.shape_of(builder), grid)
+
+    @property
+    def shape(self):
+        s = self.supports
+        return ((s.has_ground, s.has_friction, s.has_anchor), self.contacts.shape if self.has_contacts else None)
+
+    def refill(self, builder, dt) -> None:
+        """This scene's values (of the same :meth:`shape_of`) into the fields; the grid as new."""
+        self.builder = builder
+        c = builder.collisions
+        self.supports.refill(builder, dt, c.radius if c is not None else 0.0)
+        if self.contacts is not None:
+            self.contacts.refill(builder, dt)
+        self.grid_growths = 0
+
     def destroy(self):
         self.supports.destroy()
         if self.contacts is not None:
@@ -95,9 +121,14 @@ def contact_energy(env, x) -> float:
     return env.contacts.energy(x) if env.has_contacts else 0.0
 
 
+def needed(builder) -> bool:
+    """Whether the scene has a ground, contacts or foundation springs."""
+    has_springs = any(k is not None for _, k, _ in builder.fastened)
+    return not (builder.ground is None and builder.collisions is None and not has_springs)
+
+
 def make_environment(builder, model, state, dt, capacity=None, list_capacity=None):
     """Return the device environment for the solver, or None when the scene has none."""
-    has_springs = any(k is not None for _, k, _ in builder.fastened)
-    if builder.ground is None and builder.collisions is None and not has_springs:
+    if not needed(builder):
         return None
     return Environment(builder, model, state, dt, capacity=capacity, list_capacity=list_capacity)

@@ -55,33 +55,16 @@ class ContactGrid:
         c = builder.collisions
         n = model.n
         R = model.real
-        self.builder = builder
         self.model = model
         self.state = state
-        self.params_law = c
-        radius = builder.radii(c.radius)
-        self.radius_np = radius
-        mask = collide_mask(builder)
-        self.collide_np = mask
-        big = mask & (radius > 1.5 * c.radius)
-        self.big_np = np.nonzero(big)[0]
-        self.nbig = len(self.big_np)
-        small = mask & ~big
-        pos = builder.positions()
-        rmax = float(radius[small].max()) if small.any() else c.radius
-        cell = 2.0 * rmax + c.skin
-        lo = pos.min(0) - 4 * cell
-        hi = pos.max(0) + 4 * cell
-        if builder.ground is not None:
-            lo[2] = min(lo[2], builder.ground.height - 2 * cell)
-        dims = np.maximum(np.ceil((hi - lo) / cell).astype(np.int64), 1)
-        while np.prod(dims) > 4_000_000:
-            cell *= 1.25
-            dims = np.maximum(np.ceil((hi - lo) / cell).astype(np.int64), 1)
-        self.cell, self.origin, self.dims = cell, lo, dims
+        g = ContactGrid.geometry(builder)
+        self.nbig = len(g["big"])
+        self.dims = g["dims"]
         self.capacity = int(capacity or c.cell_capacity)
         self.list_capacity = max(int(list_capacity or MAX_NEIGHBOURS), MAX_NEIGHBOURS)
-        self.ncell = int(np.prod(dims))
+        self.ncell = int(np.prod(self.dims))
+        self.damped = c.damping > 0
+        self.brute = c.broad_phase == "brute"
 
         fb = ti.FieldsBuilder()
         self.radius = _field(fb, R, n)
@@ -102,21 +85,118 @@ class ContactGrid:
         # thread only; atomics there broke the Vulkan build of the step kernel)
         self.first_contact = _field(fb, ti.i32, n)
         self._tree = fb.finalize()
+        self._upload = None
+        self.refill(builder, dt, fresh=True)
 
-        fill_field(self.radius, radius, n)
-        fill_field(self.collide, mask.astype(np.int32), n)
-        fill_field(self.is_big, big.astype(np.int32), n)
-        if self.nbig:
-            fill_field(self.big_list, self.big_np.astype(np.int32), self.nbig)
+    @staticmethod
+    def geometry(builder) -> dict:
+        """The grid of a scene (numpy): contact radius and collide mask per mass, the big masses,
+        the cell size, the grid's origin and its cells along each axis."""
+        c = builder.collisions
+        radius = builder.radii(c.radius)
+        mask = collide_mask(builder)
+        big = mask & (radius > 1.5 * c.radius)
+        small = mask & ~big
+        pos = builder.positions()
+        rmax = float(radius[small].max()) if small.any() else c.radius
+        cell = 2.0 * rmax + c.skin
+        lo = pos.min(0) - 4 * cell
+        hi = pos.max(0) + 4 * cell
+        if builder.ground is not None:
+            lo[2] = min(lo[2], builder.ground.height - 2 * cell)
+        dims = np.maximum(np.ceil((hi - lo) / cell).astype(np.int64), 1)
+        while np.prod(dims) > 4_000_000:
+            cell *= 1.25
+            dims = np.maximum(np.ceil((hi - lo) / cell).astype(np.int64), 1)
+        return {"radius": radius, "mask": mask, "big": np.nonzero(big)[0], "cell": cell, "origin": lo, "dims": dims}
+
+    @staticmethod
+    def shape_of(builder, has_cement: bool, capacity=None, list_capacity=None) -> tuple:
+        """What the grid's fields and its compiled-in loops depend on: the cells along each axis,
+        the cell and list capacities, the number of big masses, damping, broad phase, cement."""
+        c = builder.collisions
+        g = ContactGrid.geometry(builder)
+        return (tuple(int(v) for v in g["dims"]), int(capacity or c.cell_capacity),
+                max(int(list_capacity or MAX_NEIGHBOURS), MAX_NEIGHBOURS), len(g["big"]), c.damping > 0,
+                c.broad_phase == "brute", bool(has_cement))
+
+    @property
+    def shape(self) -> tuple:
+        return (tuple(int(v) for v in self.dims), self.capacity, self.list_capacity, self.nbig, self.damped,
+                self.brute, bool(self.model.has_cement))
+
+    def refill(self, builder, dt, fresh: bool = False) -> None:
+        """This scene's values (of the same :meth:`shape_of`) into the fields, in one kernel, and
+        the grid back to a new one's state (lists and cells cleared, unless ``fresh``: new fields
+        are zero already)."""
+        c = builder.collisions
+        g = ContactGrid.geometry(builder)
+        if not fresh and ContactGrid.shape_of(builder, self.model.has_cement, self.capacity,
+                                              self.list_capacity) != self.shape:
+            raise ValueError("refill: the scene's contact grid differs from this one")
+        self.builder = builder
+        self.params_law = c
+        self.radius_np = g["radius"]
+        self.collide_np = g["mask"]
+        self.big_np = g["big"]
+        self.cell, self.origin = g["cell"], g["origin"]
+        n = self.model.n
+        rt = np.float32 if self.model.precision == "f32" else np.float64
+        per_mass_int = np.zeros((max(n, 1), 2), np.int32)
+        per_mass_int[:n, 0] = g["mask"]
+        per_mass_int[self.big_np, 1] = 1
+        big = np.zeros(max(self.nbig, 1), np.int32)
+        big[: self.nbig] = self.big_np
         p = np.zeros(16)
         p[0:2] = c.stiffness, c.damping
         p[2] = (0.5 * c.skin) ** 2
-        p[3] = cell
-        p[4:7] = lo
+        p[3] = g["cell"]
+        p[4:7] = g["origin"]
         p[7] = c.skin
         p[8] = 1.0 / dt
-        fill_field(self.params, p, 16)
-        self.reset()
+        radius = np.zeros(max(n, 1))
+        radius[:n] = g["radius"]
+        if self._upload is None:
+            self._upload = self._make_upload()
+        self._upload(radius.astype(rt), per_mass_int, big, p.astype(rt), 0 if fresh else 1)
+
+    def _make_upload(self):
+        n, nbig, ncap, cap, ncell = self.model.n, self.nbig, self.list_capacity, self.capacity, self.ncell
+        has_cement = self.model.has_cement
+        radius, collide, is_big, big_list, params = self.radius, self.collide, self.is_big, self.big_list, self.params
+        build_pos, nbr_list, nbr_cement, nbr_count = self.build_pos, self.nbr_list, self.nbr_cement, self.nbr_count
+        cell_count, cell_items, flags, first_contact = self.cell_count, self.cell_items, self.flags, self.first_contact
+        rows = max(n * ncap, ncell * cap, n, 16)
+
+        @ti.kernel
+        def upload(rad: ti.types.ndarray(), mi: ti.types.ndarray(), big: ti.types.ndarray(), p: ti.types.ndarray(),
+                   clear: ti.i32):
+            for r in range(rows):  # one loop (one task to compile) over the longest of the tables
+                if r < n:
+                    radius[r] = rad[r]
+                    collide[r] = mi[r, 0]
+                    is_big[r] = mi[r, 1]
+                    first_contact[r] = NO_CONTACT
+                    if clear != 0:
+                        build_pos[r] = ti.Vector([0.0, 0.0, 0.0])
+                        nbr_count[r] = 0
+                if r < nbig:
+                    big_list[r] = big[r]
+                if r < 16:
+                    params[r] = p[r]
+                if r < N_FLAGS:
+                    flags[r] = 1 if r == NEED_REBUILD else 0
+                if clear != 0:
+                    if r < n * ncap:
+                        nbr_list[r] = 0
+                        if ti.static(has_cement):
+                            nbr_cement[r] = 0
+                    if r < ncell:
+                        cell_count[r] = 0
+                    if r < ncell * cap:
+                        cell_items[r] = 0
+
+        return upload
 
     # ------------------------------------------------------------------ host side
     def request_rebuild(self) -> None:
@@ -178,8 +258,7 @@ class ContactGrid:
         lstate = S.link_state
         A, U, D = S.anchor, S.offset, S.disp
         has_cement = M.has_cement
-        damped = self.params_law.damping > 0
-        brute = self.params_law.broad_phase == "brute"
+        damped, brute = self.damped, self.brute
         guarded = not serial_rebuild
 
         @ti.func

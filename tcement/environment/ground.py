@@ -12,7 +12,6 @@ springs from each mass to the point where it was fastened.
 import numpy as np
 import taichi as ti
 
-from ..model import fill_field
 from .params import DryFriction, Ground  # noqa: F401  (re-exported)
 
 
@@ -26,20 +25,11 @@ class Supports:
     """Device side of the ground bumper, its dry friction and the foundation springs."""
 
     def __init__(self, builder, model, dt, default_radius: float):
-        g = builder.ground
         n = model.n
         R = model.real
-        self.builder = builder
         self.model = model
-        self.has_ground = g is not None
-        self.has_friction = bool(g is not None and g.friction is not None and g.friction.static > 0)
-        springs = [(ids, k, z) for ids, k, z in builder.fastened if k is not None]
-        self.has_anchor = bool(springs)
+        self.has_ground, self.has_friction, self.has_anchor = Supports.shape_of(builder)
         self.active = self.has_ground or self.has_anchor
-        radius = builder.radii(default_radius)
-        self.ground_radius_np = np.zeros(n)
-        if g is not None:
-            self.ground_radius_np = radius.copy() if g.radius is None else np.full(n, g.radius)
         fb = ti.FieldsBuilder()
         self.ground_radius = _field(fb, R, n if self.has_ground else 1)
         m = n if self.has_anchor else 1
@@ -48,18 +38,38 @@ class Supports:
         self.anchor_pos = _field(fb, R, m, 3)
         self.params = _field(fb, R, 8)  # height, k, z, mu_s, mu_k, 1/dt
         self._tree = fb.finalize()
-        if self.has_ground:
-            fill_field(self.ground_radius, self.ground_radius_np, n)
+        self._upload = None
+        self.refill(builder, dt, default_radius)
+
+    @staticmethod
+    def shape_of(builder) -> tuple:
+        """(ground, dry friction, foundation springs): the parts compiled into the step kernel."""
+        g = builder.ground
+        return (g is not None, bool(g is not None and g.friction is not None and g.friction.static > 0),
+                any(k is not None for _, k, _ in builder.fastened))
+
+    def refill(self, builder, dt, default_radius: float) -> None:
+        """Write this scene's values (of the same :meth:`shape_of`) into the fields, in one kernel."""
+        if Supports.shape_of(builder) != (self.has_ground, self.has_friction, self.has_anchor):
+            raise ValueError("refill: the scene's ground and foundations differ from these")
+        self.builder = builder
+        g = builder.ground
+        n = self.model.n
+        radius = builder.radii(default_radius)
+        self.ground_radius_np = np.zeros(n)
+        if g is not None:
+            self.ground_radius_np = radius.copy() if g.radius is None else np.full(n, g.radius)
+        per_mass = np.zeros((max(n, 1), 6))
+        per_mass[:n, 0] = self.ground_radius_np
         if self.has_anchor:
             ak, az, ap = np.zeros(n), np.zeros(n), np.zeros((n, 3))
             pos = builder.positions()
-            for ids, k, z in springs:
-                ak[ids] = k
-                az[ids] = z
-                ap[ids] = pos[ids]
-            fill_field(self.anchor_k, ak, n)
-            fill_field(self.anchor_z, az, n)
-            fill_field(self.anchor_pos, ap, n)
+            for ids, k, z in builder.fastened:
+                if k is not None:
+                    ak[ids] = k
+                    az[ids] = z
+                    ap[ids] = pos[ids]
+            per_mass[:n, 1], per_mass[:n, 2], per_mass[:n, 3:6] = ak, az, ap
             self.anchor_np = (ak, az, ap)
         p = np.zeros(8)
         if g is not None:
@@ -67,7 +77,30 @@ class Supports:
             if g.friction is not None:
                 p[3:5] = g.friction.static, g.friction.kinetic
         p[5] = 1.0 / dt
-        fill_field(self.params, p, 8)
+        rt = np.float32 if self.model.precision == "f32" else np.float64
+        if self._upload is None:
+            self._upload = self._make_upload()
+        self._upload(per_mass.astype(rt), p.astype(rt))
+
+    def _make_upload(self):
+        n = self.model.n
+        has_ground, has_anchor = self.has_ground, self.has_anchor
+        gradius, ak, az, apos, params = self.ground_radius, self.anchor_k, self.anchor_z, self.anchor_pos, self.params
+
+        @ti.kernel
+        def upload(per_mass: ti.types.ndarray(), p: ti.types.ndarray()):
+            for i in range(ti.max(n, 8)):
+                if i < n:
+                    if ti.static(has_ground):
+                        gradius[i] = per_mass[i, 0]
+                    if ti.static(has_anchor):
+                        ak[i] = per_mass[i, 1]
+                        az[i] = per_mass[i, 2]
+                        apos[i] = ti.Vector([per_mass[i, 3], per_mass[i, 4], per_mass[i, 5]])
+                if i < 8:
+                    params[i] = p[i]
+
+        return upload
 
     def destroy(self):
         if self._tree is not None:
