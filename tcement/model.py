@@ -172,7 +172,7 @@ class Model:
             if self.has_cement:
                 l_real[: self.nl] = np.column_stack([table.kc, table.kr, table.dpeak, table.dbreak, table.dfree])
         if self._upload is None:
-            from .model_upload import upload_kernel
+            from .device_io import upload_kernel
 
             self._upload = upload_kernel(self)
         self._upload(per_mass_real, per_mass_int, e_real, e_int, l_real, l_int)
@@ -349,7 +349,15 @@ class State:
     def snapshot(self) -> dict:
         """Every per-step field (numpy, the model's precision), the buffer index, step and
         blow-up code: what :meth:`restore` needs to continue bit for bit."""
-        out = {name: getattr(self, name).to_numpy() for name in self.FIELDS}
+        out = {}
+        for name in self.FIELDS:
+            shape, dtype = field_layout(getattr(self, name))
+            out[name] = np.zeros(shape, dtype)
+        if getattr(self, "_download", None) is None:
+            from .device_io import state_download_kernel
+
+            self._download = state_download_kernel(self)
+        self._download(*(out[name] for name in self.FIELDS))  # one kernel, not one per field
         out.update(cur=int(self.cur), step=int(self.step), blowup=int(self.blowup[None]))
         return out
 

@@ -10,6 +10,7 @@ import numpy as np
 from . import links as L
 from . import runtime, stability
 from .blowup import SimulationBlowUp
+from .environment.contacts import ContactGrid
 from .model import Model, State, field_layout
 from .solver import Solver
 
@@ -166,8 +167,7 @@ class Simulation:
     # ------------------------------------------------------------------ snapshots
     #: Per-step fields of the contact grid that a snapshot carries (neighbour lists, grid, the
     #: positions at the last build, and its flags: rebuild due, rebuild count).
-    ENV_STATE_FIELDS = ("build_pos", "nbr_list", "nbr_cement", "nbr_count", "cell_count", "cell_items", "flags",
-                        "first_contact")
+    ENV_STATE_FIELDS = ContactGrid.STATE_FIELDS
     ENV_STATE_COUNTERS = ("grid_growths",)
 
     def fingerprint(self) -> str:
@@ -209,8 +209,8 @@ class Simulation:
             out["env.capacity"] = np.array(env.capacity)
             out["env.list_capacity"] = np.array(env.list_capacity)
             grid = env.contacts
-            for name in self.ENV_STATE_FIELDS if grid is not None else ():
-                out[f"env.{name}"] = getattr(grid, name).to_numpy()
+            if grid is not None:
+                out.update({f"env.{k}": v for k, v in grid.snapshot().items()})
             for name in self.ENV_STATE_COUNTERS:
                 out[f"env.{name}"] = np.array(int(getattr(env, name)))
         return out

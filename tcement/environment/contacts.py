@@ -198,6 +198,55 @@ class ContactGrid:
 
         return upload
 
+    #: The per-step fields of the grid that a snapshot carries (``Simulation.get_state``).
+    STATE_FIELDS = ("build_pos", "nbr_list", "nbr_cement", "nbr_count", "cell_count", "cell_items", "flags",
+                    "first_contact")
+
+    def snapshot(self) -> dict:
+        """:attr:`STATE_FIELDS` as numpy arrays of the fields' shapes, read by one kernel."""
+        from ..model import field_layout
+
+        out = {}
+        for name in self.STATE_FIELDS:
+            shape, dtype = field_layout(getattr(self, name))
+            out[name] = np.zeros(shape, dtype)
+        if getattr(self, "_download", None) is None:
+            self._download = self._make_download()
+        self._download(*(out[name] for name in self.STATE_FIELDS))
+        return out
+
+    def _make_download(self):
+        f = {name: getattr(self, name) for name in self.STATE_FIELDS}
+        size = {name: fld.shape[0] for name, fld in f.items()}
+        rows = max(size.values())
+        bp, nl, nc, cnt, cc, ci, fl, fc = (f[k] for k in self.STATE_FIELDS)
+        s_bp, s_nl, s_nc, s_cnt, s_cc, s_ci, s_fl, s_fc = (size[k] for k in self.STATE_FIELDS)
+
+        @ti.kernel
+        def download(build_pos: ti.types.ndarray(), nbr_list: ti.types.ndarray(), nbr_cement: ti.types.ndarray(),
+                     nbr_count: ti.types.ndarray(), cell_count: ti.types.ndarray(), cell_items: ti.types.ndarray(),
+                     flags: ti.types.ndarray(), first_contact: ti.types.ndarray()):
+            for r in range(rows):  # one loop over the longest field
+                if r < s_bp:
+                    for c in ti.static(range(3)):
+                        build_pos[r, c] = bp[r][c]
+                if r < s_nl:
+                    nbr_list[r] = nl[r]
+                if r < s_nc:
+                    nbr_cement[r] = nc[r]
+                if r < s_cnt:
+                    nbr_count[r] = cnt[r]
+                if r < s_cc:
+                    cell_count[r] = cc[r]
+                if r < s_ci:
+                    cell_items[r] = ci[r]
+                if r < s_fl:
+                    flags[r] = fl[r]
+                if r < s_fc:
+                    first_contact[r] = fc[r]
+
+        return download
+
     # ------------------------------------------------------------------ host side
     def request_rebuild(self) -> None:
         """Make the next step rebuild the grid and lists (after positions were set from the host)."""
@@ -477,7 +526,19 @@ class ContactGrid:
         S = self.state
         from ..cement import pairs_within
 
-        p = idx[pairs_within(x[idx], 2.0 * r[idx].max())]
+        # the few big masses (the bob) against every mass; the others by a search at their own
+        # radius (a search at the bob's would bring in most pairs inside each atom)
+        big = np.isin(idx, self.big_np)
+        small = idx[~big]
+        p = small[pairs_within(x[small], 2.0 * r[small].max())] if len(small) > 1 else np.zeros((0, 2), np.int64)
+        extra = []
+        for b in idx[big]:
+            near = idx[np.linalg.norm(x[idx] - x[b], axis=1) < r[idx] + r[b]]
+            near = near[near != b]
+            extra.append(np.column_stack([np.minimum(near, b), np.maximum(near, b)]))
+        if extra:
+            p = np.concatenate([p] + extra)
+            p = np.unique(p, axis=0)  # sorted by (i, j); a big-big pair came twice
         if not len(p):
             return p
         atom = self.model.np["atom"]
