@@ -63,19 +63,22 @@ def upload_kernel(model):
 
 
 def state_download_kernel(state):
-    """``download(anchor, offset, disp, link_state, link_break_step, link_break_pos, entry_dprev)``:
-    every per-step field of ``state`` into numpy arrays of the fields' shapes."""
+    """``download(*arrays)``: every per-step field of ``state`` (``State.FIELDS``, in that order:
+    anchor, offset, disp, link_state, link_break_step, link_break_pos, link_break_anchor,
+    entry_dprev) into numpy arrays of the fields' shapes."""
     na = state.anchor.shape[0]
     nl = state.link_state.shape[0]
     nd = state.entry_dprev.shape[0]
     A, U, D = state.anchor, state.offset, state.disp
-    ls, lstep, lpos, dprev = state.link_state, state.link_break_step, state.link_break_pos, state.entry_dprev
+    ls, lstep, lpos, lanc = state.link_state, state.link_break_step, state.link_break_pos, state.link_break_anchor
+    dprev = state.entry_dprev
     rows = max(2 * na, nl, nd)
 
     @ti.kernel
     def download(anchor: ti.types.ndarray(), offset: ti.types.ndarray(), disp: ti.types.ndarray(),
                  link_state: ti.types.ndarray(), link_break_step: ti.types.ndarray(),
-                 link_break_pos: ti.types.ndarray(), entry_dprev: ti.types.ndarray()):
+                 link_break_pos: ti.types.ndarray(), link_break_anchor: ti.types.ndarray(),
+                 entry_dprev: ti.types.ndarray()):
         for r in range(rows):
             if r < na:
                 for c in ti.static(range(3)):
@@ -90,6 +93,7 @@ def state_download_kernel(state):
                 link_break_step[r] = lstep[r]
                 for c in ti.static(range(3)):
                     link_break_pos[r, c] = lpos[r][c]
+                    link_break_anchor[r, c] = lanc[r][c]
             if r < nd:
                 entry_dprev[r] = dprev[r]
 

@@ -271,6 +271,7 @@ class State:
         self.link_state.fill(0)
         self.link_break_step.fill(-1)
         self.link_break_pos.fill(0)
+        self.link_break_anchor.fill(0)
         self.entry_dprev.fill(0)
         self.blowup[None] = np.iinfo(np.int64).max
         self.set(positions, positions - velocities * dt)
