@@ -62,6 +62,12 @@ def upload_kernel(model):
     return upload
 
 
+#: The state fields :func:`state_download_kernel` reads, in its arguments' order (``State.snapshot``
+#: falls back to one ``to_numpy`` per field when ``State.FIELDS`` is not this).
+STATE_FIELDS = ("anchor", "offset", "disp", "link_state", "link_break_step", "link_break_pos",
+                "link_break_anchor", "entry_dprev")
+
+
 def state_download_kernel(state):
     """``download(*arrays)``: every per-step field of ``state`` (``State.FIELDS``, in that order:
     anchor, offset, disp, link_state, link_break_step, link_break_pos, link_break_anchor,

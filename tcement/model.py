@@ -223,6 +223,10 @@ class State:
               "link_break_anchor", "entry_dprev")
     #: The fields of those that hold one value per link.
     LINK_FIELDS = ("link_state", "link_break_step", "link_break_pos", "link_break_anchor")
+    #: What the per-step fields hold in a new state (0 for those not named; ``anchor``,
+    #: ``offset`` and ``disp`` are written by :meth:`set`). :meth:`reset` writes the same, so a
+    #: state reused for the next scene (:mod:`tcement.slots`) starts as a new one.
+    INITIAL = {"link_break_step": -1}
 
     def __init__(self, model: Model, positions: np.ndarray, velocities: np.ndarray, dt: float,
                  anchors: str = "shared"):
@@ -259,20 +263,20 @@ class State:
         self.real_np = np.dtype(np.float32 if model.precision == "f32" else np.float64)
         self.cur = 0  # buffer of step n; the other one receives step n+1
         self.step = 0
-        self.link_break_step.fill(-1)
+        for name, value in self.INITIAL.items():  # (new fields are zero)
+            getattr(self, name).fill(value)
         self.blowup[None] = np.iinfo(np.int64).max
         self.set(positions, positions - velocities * dt)
 
     def reset(self, positions: np.ndarray, velocities: np.ndarray, dt: float) -> None:
         """Back to the state of a new one at ``positions`` with ``velocities`` (m/s): every field
-        as a fresh State has it (what a scene reusing these fields needs to give the same bits)."""
+        of :attr:`FIELDS` as a new State has it (:attr:`INITIAL`), so a scene reusing these
+        fields gives the bits of new ones."""
         self.cur = 0
         self.step = 0
-        self.link_state.fill(0)
-        self.link_break_step.fill(-1)
-        self.link_break_pos.fill(0)
-        self.link_break_anchor.fill(0)
-        self.entry_dprev.fill(0)
+        for name in self.FIELDS:
+            if name not in ("anchor", "offset", "disp"):  # written by set() below
+                getattr(self, name).fill(self.INITIAL.get(name, 0))
         self.blowup[None] = np.iinfo(np.int64).max
         self.set(positions, positions - velocities * dt)
 
@@ -354,11 +358,14 @@ class State:
         for name in self.FIELDS:
             shape, dtype = field_layout(getattr(self, name))
             out[name] = np.zeros(shape, dtype)
-        if getattr(self, "_download", None) is None:
-            from .device_io import state_download_kernel
+        from .device_io import STATE_FIELDS, state_download_kernel
 
-            self._download = state_download_kernel(self)
-        self._download(*(out[name] for name in self.FIELDS))  # one kernel, not one per field
+        if self.FIELDS == STATE_FIELDS:  # one kernel reads them all (a to_numpy compiles one per field)
+            if getattr(self, "_download", None) is None:
+                self._download = state_download_kernel(self)
+            self._download(*(out[name] for name in self.FIELDS))
+        else:  # fields the download kernel does not know (yet): one by one
+            out = {name: getattr(self, name).to_numpy() for name in self.FIELDS}
         out.update(cur=int(self.cur), step=int(self.step), blowup=int(self.blowup[None]))
         return out
 
