@@ -30,6 +30,16 @@ NEED_REBUILD = 1  # a mass moved more than half the skin since the last build (o
 REBUILDS = 2  # rebuilds so far
 STEPS_DONE = 3  # steps a fused parallel launch completed before an overflow stopped it
 N_FLAGS = 4
+
+# Slots of ContactGrid.params (the model's real type), written by refill.
+P_STIFFNESS = 0  # contact stiffness k, N/m
+P_DAMPING = 1  # contact damping z, N s/m
+P_HALF_SKIN_SQ = 2  # (skin / 2)^2, m^2: a mass that moved further needs new lists
+P_CELL = 3  # grid cell size, m
+P_ORIGIN = 4  # grid origin x, y, z in slots 4, 5, 6, m
+P_SKIN = 7  # neighbour-list skin, m
+P_INV_DT = 8  # 1 / dt, 1/s
+N_PARAMS = 16
 NO_CONTACT = 2**31 - 1  # first_contact of a big mass that never touched
 
 
@@ -71,8 +81,7 @@ class ContactGrid:
         self.collide = _field(fb, ti.i32, n)
         self.is_big = _field(fb, ti.i32, n)
         self.big_list = _field(fb, ti.i32, max(self.nbig, 1))
-        # contact k, z; (skin/2)^2; cell size; origin (3); skin; 1/dt
-        self.params = _field(fb, R, 16)
+        self.params = _field(fb, R, N_PARAMS)  # slots P_*
         self.build_pos = _field(fb, R, n, 3)
         self.nbr_list = _field(fb, ti.i32, n * self.list_capacity)
         # per list entry: the cement link joining the pair (-1 none, -2 several: scan them)
@@ -147,13 +156,13 @@ class ContactGrid:
         per_mass_int[self.big_np, 1] = 1
         big = np.zeros(max(self.nbig, 1), np.int32)
         big[: self.nbig] = self.big_np
-        p = np.zeros(16)
-        p[0:2] = c.stiffness, c.damping
-        p[2] = (0.5 * c.skin) ** 2
-        p[3] = g["cell"]
-        p[4:7] = g["origin"]
-        p[7] = c.skin
-        p[8] = 1.0 / dt
+        p = np.zeros(N_PARAMS)
+        p[P_STIFFNESS], p[P_DAMPING] = c.stiffness, c.damping
+        p[P_HALF_SKIN_SQ] = (0.5 * c.skin) ** 2
+        p[P_CELL] = g["cell"]
+        p[P_ORIGIN : P_ORIGIN + 3] = g["origin"]
+        p[P_SKIN] = c.skin
+        p[P_INV_DT] = 1.0 / dt
         radius = np.zeros(max(n, 1))
         radius[:n] = g["radius"]
         if self._upload is None:
@@ -166,7 +175,7 @@ class ContactGrid:
         radius, collide, is_big, big_list, params = self.radius, self.collide, self.is_big, self.big_list, self.params
         build_pos, nbr_list, nbr_cement, nbr_count = self.build_pos, self.nbr_list, self.nbr_cement, self.nbr_count
         cell_count, cell_items, flags, first_contact = self.cell_count, self.cell_items, self.flags, self.first_contact
-        rows = max(n * ncap, ncell * cap, n, 16)
+        rows = max(n * ncap, ncell * cap, n, N_PARAMS)
 
         @ti.kernel
         def upload(rad: ti.types.ndarray(), mi: ti.types.ndarray(), big: ti.types.ndarray(), p: ti.types.ndarray(),
@@ -182,7 +191,7 @@ class ContactGrid:
                         nbr_count[r] = 0
                 if r < nbig:
                     big_list[r] = big[r]
-                if r < 16:
+                if r < N_PARAMS:
                     params[r] = p[r]
                 if r < N_FLAGS:
                     flags[r] = 1 if r == NEED_REBUILD else 0
@@ -277,243 +286,11 @@ class ContactGrid:
 
     # ------------------------------------------------------------------ device side
     def make_funcs(self, serial_rebuild: bool):
-        """Taichi funcs for the solver's kernels:
+        """Taichi funcs ``(rebuild, force, check_moved)`` for the solver's kernels (see
+        :func:`tcement.environment.contact_funcs.make`)."""
+        from .contact_funcs import make
 
-        ``rebuild(bx, active, sidx)``: rebuild the grid and lists from buffer ``bx`` when
-        ``active`` (this step runs) and NEED_REBUILD is set; an overflow records ``sidx`` (the
-        step's index in the launch) in STEPS_DONE.
-        With ``serial_rebuild`` its loops run one after another on one thread (the caller puts
-        it under a top-level ``if``: a CPU rebuild is rare and this avoids paying a thread-pool
-        dispatch for each of its loops at every step); otherwise each loop is a parallel loop
-        whose body checks the flag (GPUs).
-        ``force(i, di, bc, step)``: the contact force on mass i (N); a big mass in
-        contact records ``step`` in ``first_contact`` (the impact, found without a read back).
-        ``check_moved(i, xnew)``: raise NEED_REBUILD when mass i ends the step more than half the
-        skin away from where the lists were built.
-        """
-        n = self.model.n
-        R = self.model.real
-        cap, ncap, ncell = self.capacity, self.list_capacity, self.ncell
-        nx, ny, nz = (int(v) for v in self.dims)
-        params, collide, is_big, radius = self.params, self.collide, self.is_big, self.radius
-        cell_count, cell_items, build_pos = self.cell_count, self.cell_items, self.build_pos
-        nbr_list, nbr_count, flags = self.nbr_list, self.nbr_count, self.flags
-        nbr_cement = self.nbr_cement
-        first_contact = self.first_contact
-        big_list, nbig = self.big_list, self.nbig
-        M, S = self.model, self.state
-        atom = M.mass_atom
-        start, e_nbr, e_type, e_link = M.csr_start, M.entry_nbr, M.entry_type, M.entry_link
-        lstate = S.link_state
-        A, U, D = S.anchor, S.offset, S.disp
-        has_cement = M.has_cement
-        damped, brute = self.damped, self.brute
-        guarded = not serial_rebuild
-
-        @ti.func
-        def cell_of(p):
-            inv = 1.0 / params[3]
-            cx = ti.cast(ti.floor((p[0] - params[4]) * inv), ti.i32)
-            cy = ti.cast(ti.floor((p[1] - params[5]) * inv), ti.i32)
-            cz = ti.cast(ti.floor((p[2] - params[6]) * inv), ti.i32)
-            return ti.Vector([ti.max(0, ti.min(nx - 1, cx)), ti.max(0, ti.min(ny - 1, cy)),
-                              ti.max(0, ti.min(nz - 1, cz))])
-
-        @ti.func
-        def pos(i, b):
-            """X of mass i in state buffer b (anchor + offset), m."""
-            return A[i] + U[b, i]
-
-        @ti.func
-        def rel(i, j, b):
-            """X_i - X_j in buffer b, as precise as the distance itself."""
-            return (A[i] - A[j]) + (U[b, i] - U[b, j])
-
-        @ti.func
-        def sort_slice(arr: ti.template(), base, m):
-            """Insertion sort of arr[base : base + m] (short lists: cells, neighbour lists)."""
-            for a in range(1, m):
-                v = arr[base + a]
-                b = a - 1
-                while b >= 0:
-                    if arr[base + b] > v:
-                        arr[base + b + 1] = arr[base + b]
-                        b -= 1
-                    else:
-                        break
-                arr[base + b + 1] = v
-
-        @ti.func
-        def on(active):
-            """Work to do in the guarded (parallel) form: this step runs, a rebuild is due and
-            none failed."""
-            ok = True
-            if ti.static(guarded):
-                ok = active and flags[NEED_REBUILD] != 0 and flags[OVERFLOW] == 0
-            return ok
-
-        @ti.func
-        def rebuild_loops(bx, active, sidx):
-            for c in range(ncell):
-                if on(active):
-                    cell_count[c] = 0
-            for i in range(n):
-                if on(active):
-                    build_pos[i] = pos(i, bx)
-                    if collide[i] != 0 and is_big[i] == 0:
-                        cc = cell_of(build_pos[i])
-                        c = (cc[0] * ny + cc[1]) * nz + cc[2]
-                        slot = ti.atomic_add(cell_count[c], 1)
-                        if slot < cap:
-                            cell_items[c * cap + slot] = i
-                        else:
-                            ti.atomic_or(flags[OVERFLOW], 1)
-                            flags[STEPS_DONE] = sidx
-            for c in range(ncell):
-                if on(active):
-                    sort_slice(cell_items, c * cap, ti.min(cell_count[c], cap))  # determinism
-            for i in range(n):
-                if on(active):
-                    cnt = 0
-                    if collide[i] != 0 and is_big[i] == 0:
-                        cc = cell_of(build_pos[i])
-                        ai = atom[i]
-                        for o in range(27):
-                            qx, qy, qz = cc[0] + o // 9 - 1, cc[1] + (o // 3) % 3 - 1, cc[2] + o % 3 - 1
-                            if qx >= 0 and qx < nx and qy >= 0 and qy < ny and qz >= 0 and qz < nz:
-                                c = (qx * ny + qy) * nz + qz
-                                m = ti.min(cell_count[c], cap)
-                                for s in range(m):
-                                    j = cell_items[c * cap + s]
-                                    if j != i and atom[j] != ai:
-                                        dx = rel(i, j, bx)
-                                        rr = radius[i] + radius[j] + params[7]
-                                        if dx.dot(dx) < rr * rr:
-                                            if cnt < ncap:
-                                                nbr_list[i * ncap + cnt] = j
-                                            cnt += 1
-                        if cnt > ncap:
-                            ti.atomic_or(flags[OVERFLOW], 2)
-                            flags[STEPS_DONE] = sidx
-                            cnt = ncap
-                        sort_slice(nbr_list, i * ncap, cnt)
-                        if ti.static(has_cement):
-                            for a in range(cnt):
-                                j = nbr_list[i * ncap + a]
-                                cl = -1
-                                for e in range(start[i], start[i + 1]):
-                                    if e_nbr[e] == j and e_type[e] == L.CEMENT:
-                                        cl = e_link[e] if cl == -1 else -2
-                                nbr_cement[i * ncap + a] = cl
-                    nbr_count[i] = cnt
-            for _ in range(1):
-                if on(active) and flags[OVERFLOW] == 0:  # count only rebuilds that succeeded
-                    flags[REBUILDS] += 1
-                    flags[NEED_REBUILD] = 0
-
-        @ti.func
-        def rebuild(bx, active, sidx):
-            if ti.static(brute):
-                pass
-            elif ti.static(serial_rebuild):
-                if active and flags[NEED_REBUILD] != 0 and flags[OVERFLOW] == 0:
-                    rebuild_loops(bx, active, sidx)
-            else:
-                rebuild_loops(bx, active, sidx)
-
-        @ti.func
-        def cemented(i, j):
-            """An intact cement link joins i and j (a scan of i's links)."""
-            held = False
-            for e in range(start[i], start[i + 1]):
-                if e_nbr[e] == j and e_type[e] == L.CEMENT:
-                    if lstate[e_link[e]] == 0:
-                        held = True
-            return held
-
-        @ti.func
-        def is_contact(i, j, bc):
-            """True when j touches i: other atom, closer than r_i + r_j, no intact cement."""
-            ok = False
-            if j != i and atom[j] != atom[i] and collide[j] != 0:
-                dx = rel(i, j, bc)
-                rr = radius[i] + radius[j]
-                if dx.dot(dx) < rr * rr:
-                    ok = True
-                    if ti.static(has_cement):
-                        ok = not cemented(i, j)
-            return ok
-
-        @ti.func
-        def is_listed_contact(i, a, j, bc):
-            """is_contact for entry a of i's list (another atom's collider by construction), with
-            the joining cement link looked up at the list's build."""
-            dx = rel(i, j, bc)
-            rr = radius[i] + radius[j]
-            ok = dx.dot(dx) < rr * rr
-            if ti.static(has_cement):
-                if ok:
-                    cl = nbr_cement[a]
-                    if cl >= 0:
-                        ok = lstate[cl] != 0
-                    elif cl == -2:
-                        ok = not cemented(i, j)
-            return ok
-
-        @ti.func
-        def pair_force(i, j, di, bc):
-            """Force on i from its contact with j (N); di = D(n) of i."""
-            dx = rel(i, j, bc)
-            d = ti.sqrt(dx.dot(dx))
-            rr = radius[i] + radius[j]
-            fs = params[0] * (rr - d)
-            if ti.static(damped):
-                dpx = dx - (di - D[bc, j])  # X_i(n-1) - X_j(n-1)
-                fs -= params[1] * (d - ti.sqrt(dpx.dot(dpx))) * params[8]
-            out = ti.Vector([0.0, 0.0, 0.0], dt=R)
-            if d > 0.0:
-                out = (fs / d) * dx
-            return out
-
-        @ti.func
-        def force(i, di, bc, step):
-            f = ti.Vector([0.0, 0.0, 0.0], dt=R)
-            if collide[i] != 0:
-                # Summed in increasing index order of the other mass (the list is sorted), so
-                # the sum is bit-identical to a brute-force scan over all masses. Big masses
-                # (the bob) are checked every step.
-                if ti.static(brute):
-                    for j in range(n):
-                        if is_contact(i, j, bc):
-                            f += pair_force(i, j, di, bc)
-                elif is_big[i] != 0:
-                    touched = False
-                    for j in range(n):
-                        if is_contact(i, j, bc):
-                            f += pair_force(i, j, di, bc)
-                            touched = True
-                    if touched and step < first_contact[i]:
-                        first_contact[i] = step
-                else:
-                    base = i * ncap
-                    for a in range(nbr_count[i]):
-                        j = nbr_list[base + a]
-                        if is_listed_contact(i, base + a, j, bc):
-                            f += pair_force(i, j, di, bc)
-                    for bb in range(nbig):
-                        j = big_list[bb]
-                        if is_contact(i, j, bc):
-                            f += pair_force(i, j, di, bc)
-            return f
-
-        @ti.func
-        def check_moved(i, xnew):
-            if ti.static(not brute):
-                if collide[i] != 0 and is_big[i] == 0:
-                    if (xnew - build_pos[i]).norm_sqr() > params[2]:
-                        flags[NEED_REBUILD] = 1
-
-        return rebuild, force, check_moved
+        return make(self, serial_rebuild)
 
     # ------------------------------------------------------------------ numpy side
     def pairs_numpy(self, x) -> np.ndarray:
