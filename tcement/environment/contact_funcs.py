@@ -17,7 +17,7 @@ them. :func:`make` assembles the three funcs the solver asks for from named piec
 import taichi as ti
 
 from .. import links as L
-from .contacts import (NEED_REBUILD, OVERFLOW, P_CELL, P_DAMPING, P_HALF_SKIN_SQ, P_INV_DT, P_ORIGIN, P_SKIN,
+from .contact_slots import (NEED_REBUILD, OVERFLOW, P_CELL, P_DAMPING, P_HALF_SKIN_SQ, P_INV_DT, P_ORIGIN, P_SKIN,
                        P_STIFFNESS, REBUILDS, STEPS_DONE)
 
 
