@@ -38,9 +38,32 @@ def _check_pos(owner: str, name: str, value) -> None:
 
 
 class LinkParams:
-    """Base class of link parameter sets."""
+    """Base class of link parameter sets.
+
+    Each type also carries its force law in float64 numpy, over the links ``s`` (an index array)
+    of a :class:`tcement.builder.LinkTable` ``t``: :meth:`law_force` (the oracle the reference
+    step uses), :meth:`law_energy` (the run's energy balance) and :meth:`law_max_slope` (the
+    stability bound). The step kernels implement the same formulas (``Solver``'s link switch).
+    """
 
     type_code: int = -1
+
+    @staticmethod
+    def law_force(t, s, d, rate, state):
+        """``(f, state)``: scalar force (N, > 0 repulsive) of links ``s`` at distance ``d`` (m)
+        moving apart at ``rate`` (m/s), and their latch after this step (``state`` in: 0
+        intact, 1 broken)."""
+        raise NotImplementedError
+
+    @staticmethod
+    def law_energy(t, s, d, state):
+        """Elastic potential energy (J) of links ``s`` at distance ``d`` (m)."""
+        raise NotImplementedError
+
+    @staticmethod
+    def law_max_slope(t, s):
+        """The stiffest slope |df/dd| (N/m) anywhere in the force profile of links ``s``."""
+        return t.k[s]
 
     def _validate(self) -> None:
         for f in fields(self):
@@ -65,6 +88,14 @@ class ViscoElastic(LinkParams):
     damping: object = 0.0
     type_code = VISCO_ELASTIC
 
+    @staticmethod
+    def law_force(t, s, d, rate, state):
+        return -t.k[s] * (d - t.rest[s]) - t.z[s] * rate, state
+
+    @staticmethod
+    def law_energy(t, s, d, state):
+        return 0.5 * t.k[s] * (d - t.rest[s]) ** 2
+
 
 @dataclass(frozen=True)
 class Buffer(LinkParams):
@@ -80,6 +111,16 @@ class Buffer(LinkParams):
     def _validate(self) -> None:
         _check_nonneg("Buffer", "stiffness", self.stiffness)
         _check_pos("Buffer", "threshold", self.threshold)
+
+    @staticmethod
+    def law_force(t, s, d, rate, state):
+        r = t.rest[s]
+        return np.where(d < r, -t.k[s] * (d - r), 0.0), state
+
+    @staticmethod
+    def law_energy(t, s, d, state):
+        r = t.rest[s]
+        return np.where(d < r, 0.5 * t.k[s] * (d - r) ** 2, 0.0)
 
 
 @dataclass(frozen=True)
@@ -98,6 +139,13 @@ class ViscoElasticBuffer(LinkParams):
         _check_nonneg("ViscoElasticBuffer", "stiffness", self.stiffness)
         _check_nonneg("ViscoElasticBuffer", "damping", self.damping)
         _check_pos("ViscoElasticBuffer", "threshold", self.threshold)
+
+    @staticmethod
+    def law_force(t, s, d, rate, state):
+        r = t.rest[s]
+        return np.where(d < r, -t.k[s] * (d - r) - t.z[s] * rate, 0.0), state
+
+    law_energy = staticmethod(Buffer.law_energy)
 
 
 @dataclass(frozen=True)
@@ -146,6 +194,37 @@ class Cement(LinkParams):
     def kc(self):
         return self.stiffness if self.compression_stiffness is None else self.compression_stiffness
 
+    @staticmethod
+    def _profile(t, s) -> tuple:
+        return t.rest[s], t.k[s], t.kc[s], t.kr[s], t.dpeak[s], t.dbreak[s], t.dfree[s]
+
+    @staticmethod
+    def law_force(t, s, d, rate, state):
+        """Broken links give nothing; reaching d_free latches; viscosity in zones 1 and 2."""
+        prof = Cement._profile(t, s)
+        dfree, dbreak = prof[6], prof[5]
+        intact = state == 0
+        latch = intact & (d >= dfree)
+        f = cement_force(d, *prof) - np.where(d < dbreak, t.z[s] * rate, 0.0)
+        f = np.where(intact & ~latch, f, 0.0)
+        return f, np.where(latch, 1, state).astype(np.asarray(state).dtype)
+
+    @staticmethod
+    def law_energy(t, s, d, state):
+        """A broken link keeps the energy spent breaking it (its value at d_free) as a constant."""
+        prof = Cement._profile(t, s)
+        e = cement_energy(d, *prof)
+        if state is not None:
+            e = np.where(state != 0, cement_energy(prof[6], *prof), e)
+        return e
+
+    @staticmethod
+    def law_max_slope(t, s):
+        """The largest of cohesion, compression, zone-3 repulsion and the post-peak fall."""
+        d0, k, kc, kr, dpeak, dbreak, _ = Cement._profile(t, s)
+        fall = k * (dpeak - d0) / np.maximum(dbreak - dpeak, 1e-300)
+        return np.maximum.reduce([k, kc, kr, fall])
+
     @property
     def kr(self):
         return (
@@ -181,6 +260,14 @@ LINK_TYPES = tuple(LinkType(cls.type_code, name, cls) for name, cls in (
 assert [t.code for t in LINK_TYPES] == list(range(len(LINK_TYPES))), "link codes must be 0, 1, 2, ..."
 #: code -> name.
 TYPE_NAMES = {t.code: t.name for t in LINK_TYPES}
+
+
+def by_type(table):
+    """``(LinkType, indices)`` for each type present in ``table`` (a LinkTable), code order."""
+    for lt in LINK_TYPES:
+        s = np.nonzero(table.type == lt.code)[0]
+        if len(s):
+            yield lt, s
 
 
 def link_type(code: int) -> LinkType:

@@ -1,7 +1,8 @@
 """Float64 numpy reference of one solver step (links, gravity, medium, fixed masses).
 
 Slow and simple on purpose: it is the oracle the Taichi kernels are tested against, written from
-the formulas of docs/physics.md, not from the kernel code.
+the formulas of docs/physics.md, not from the kernel code. Each link type's force law is its own
+``law_force`` in :mod:`tcement.links` (the table of link types), read here type by type.
 """
 
 from __future__ import annotations
@@ -20,26 +21,8 @@ def link_forces(table, x, xp, dt, state):
     rate = (d - dp) / dt
     f = np.zeros(table.count)
     new_state = state.copy()
-    for l in range(table.count):
-        t = table.type[l]
-        k, z, r = table.k[l], table.z[l], table.rest[l]
-        if t == L.VISCO_ELASTIC:
-            f[l] = -k * (d[l] - r) - z * rate[l]
-        elif t == L.BUFFER:
-            f[l] = -k * (d[l] - r) if d[l] < r else 0.0
-        elif t == L.VISCO_ELASTIC_BUFFER:
-            f[l] = (-k * (d[l] - r) - z * rate[l]) if d[l] < r else 0.0
-        elif t == L.CEMENT:
-            if state[l] != 0:
-                f[l] = 0.0
-            elif d[l] >= table.dfree[l]:
-                new_state[l] = 1
-                f[l] = 0.0
-            else:
-                f[l] = float(L.cement_force(d[l], r, k, table.kc[l], table.kr[l], table.dpeak[l],
-                                            table.dbreak[l], table.dfree[l]))
-                if d[l] < table.dbreak[l]:
-                    f[l] -= z * rate[l]
+    for lt, s in L.by_type(table):  # each type's own law (tcement.links)
+        f[s], new_state[s] = lt.params.law_force(table, s, d[s], rate[s], state[s])
     with np.errstate(invalid="ignore", divide="ignore"):
         u = np.where(d[:, None] > 0, dx / d[:, None], 0.0)
     return f, u, new_state

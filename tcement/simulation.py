@@ -24,21 +24,8 @@ def link_energies(table, positions: np.ndarray, state: np.ndarray | None = None)
     x = positions
     d = np.linalg.norm(x[table.pairs[:, 0]] - x[table.pairs[:, 1]], axis=1)
     e = np.zeros(table.count)
-    t = table.type
-    ve = t == L.VISCO_ELASTIC
-    e[ve] = 0.5 * table.k[ve] * (d[ve] - table.rest[ve]) ** 2
-    bu = (t == L.BUFFER) | (t == L.VISCO_ELASTIC_BUFFER)
-    e[bu] = np.where(d[bu] < table.rest[bu], 0.5 * table.k[bu] * (d[bu] - table.rest[bu]) ** 2, 0.0)
-    ce = t == L.CEMENT
-    if np.any(ce):
-        args = (table.rest[ce], table.k[ce], table.kc[ce], table.kr[ce], table.dpeak[ce],
-                table.dbreak[ce], table.dfree[ce])
-        ec = L.cement_energy(d[ce], *args)
-        if state is not None:
-            broken = state[: table.count][ce] != 0
-            # A broken link keeps the energy spent breaking it (its value at d_free), as a constant.
-            ec = np.where(broken, L.cement_energy(table.dfree[ce], *args), ec)
-        e[ce] = ec
+    for lt, s in L.by_type(table):  # each type's own law (tcement.links)
+        e[s] = lt.params.law_energy(table, s, d[s], None if state is None else state[: table.count][s])
     return e
 
 

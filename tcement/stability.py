@@ -34,11 +34,8 @@ class StabilityReport:
 def link_max_slope(table) -> np.ndarray:
     """Stiffest slope |df/dd| (N/m) reached anywhere in each link's force profile."""
     k = table.k.copy()
-    cem = table.type == L.CEMENT
-    if np.any(cem):
-        fall = table.k[cem] * (table.dpeak[cem] - table.rest[cem]) / np.maximum(
-            table.dbreak[cem] - table.dpeak[cem], 1e-300)
-        k[cem] = np.maximum.reduce([table.k[cem], table.kc[cem], table.kr[cem], fall])
+    for lt, s in L.by_type(table):  # each type's own law (tcement.links)
+        k[s] = lt.params.law_max_slope(table, s)
     return k
 
 
