@@ -22,6 +22,7 @@ _NAMES = {
     "load_config": "config",
     "build_scene": "scenes",
     "viewer": "view", "show": "view",
+    "run_scene": "run.scene",
 }
 
 __all__ = ["__version__", "atoms", *_NAMES]

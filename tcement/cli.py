@@ -73,19 +73,28 @@ def build_parser(with_sweep: bool = True) -> argparse.ArgumentParser:
                    help="also show Taichi's version banner (on stderr)")
     r.add_argument("--trajectory", action="store_true", default=None,
                    help="also write trajectory.h5, every frame (output.trajectory: true)")
+    from .config.schema import COLOR_MODES
+
+    r.add_argument("--color-by", choices=COLOR_MODES, metavar="MODE",
+                   help=f"colour the masses by {', '.join(COLOR_MODES)} (output.color_by; default fragment in the "
+                        "solid style, atom in lines)")
     a = sub.add_parser("atoms", help="print the atom catalogue (masses, links, lengths)",
                        description="The atoms of tcement.atoms: masses, links, distinct rest lengths.")
     a.add_argument("--json", action="store_true", help="JSON instead of a table")
-    e = sub.add_parser("export", help="export a run's trajectory.h5 to USD, VTK or extended XYZ",
+    e = sub.add_parser("export", help="export a run's trajectory.h5 to USD, VTK, extended XYZ or OBJ",
                        description="Export the trajectory.h5 of RUN_DIR (a run made with --trajectory) to USD "
-                                   "(Blender, Houdini), VTK (.vtp series + .pvd, ParaView) or extended XYZ (OVITO, "
-                                   "ASE), by default into RUN_DIR/export/. usd and vtk need the 'export' extra.")
+                                   "(Blender, Houdini), VTK (.vtp series + .pvd, ParaView), extended XYZ (OVITO, "
+                                   "ASE) or one frame's fragments as OBJ + MTL (Blender, MeshLab), by default into "
+                                   "RUN_DIR/export/. usd and vtk need the 'export' extra.")
     e.add_argument("run_dir", metavar="RUN_DIR", help="a run's output folder holding trajectory.h5")
-    e.add_argument("--to", required=True, choices=("usd", "vtk", "xyz"), help="output format")
-    e.add_argument("--out", metavar="PATH", help="output file (usd, xyz) or folder (vtk); default "
-                                                 "RUN_DIR/export/<name>.usd, <name>_vtk/, <name>.xyz")
+    e.add_argument("--to", required=True, choices=("usd", "vtk", "xyz", "obj"), help="output format")
+    e.add_argument("--out", metavar="PATH", help="output file (usd, xyz, obj) or folder (vtk); default "
+                                                 "RUN_DIR/export/<name>.usd, <name>_vtk/, <name>.xyz, "
+                                                 "<name>_<frame>.obj")
     e.add_argument("--frames", metavar="A:B:S", help="frames A, A+S, ... before B (B excluded, each part optional; "
                                                      "default every frame)")
+    e.add_argument("--frame", type=float, metavar="T", help="obj: the frame nearest T s after the release "
+                                                            "(default the last)")
     e.add_argument("--force", action="store_true", help="replace an existing output")
     e.add_argument("--points", action="store_true", help="usd: masses as Points with widths instead of one "
                                                          "mesh per atom")
@@ -146,7 +155,7 @@ def cmd_run(ns) -> int:
                                     ("--no-video", ns.no_video), ("--frames-only", ns.frames_only),
                                     ("--frame", ns.frame is not None), ("--arch", ns.arch),
                                     ("--checkpoint-every", ns.checkpoint_every is not None),
-                                    ("--trajectory", ns.trajectory)) if v]
+                                    ("--trajectory", ns.trajectory), ("--color-by", ns.color_by)) if v]
         if clash:
             raise _UsageError(f"run --resume continues a run with the options it was started with; "
                               f"{', '.join(clash)} cannot be given with it")
@@ -158,8 +167,9 @@ def cmd_run(ns) -> int:
         raise _UsageError("run needs a CONFIG (or --resume DIR)")
     if ns.checkpoint_every is not None and ns.checkpoint_every < 0:
         raise _UsageError(f"--checkpoint-every must be a number of frames >= 0, got {ns.checkpoint_every}")
-    overrides = list(ns.overrides) + (["output.trajectory=true"] if ns.trajectory else [])
-    cfg = load_config(ns.config, overrides)  # --trajectory as a config value: config.resolved.yaml says so
+    overrides = (list(ns.overrides) + (["output.trajectory=true"] if ns.trajectory else [])
+                 + ([f"output.color_by={ns.color_by}"] if ns.color_by else []))
+    cfg = load_config(ns.config, overrides)  # as config values: config.resolved.yaml says so
     render = not ns.no_video
     frames = None
     video = None
@@ -173,13 +183,27 @@ def cmd_run(ns) -> int:
     return 0
 
 
+def _count(n: int, what: str) -> str:
+    """``1 fragment``, ``3 fragments``."""
+    return f"{n:,} {what}" + ("" if n == 1 else "s")
+
+
+def summary_line(summary: dict) -> str:
+    """The one line ``tcement run`` prints: the steps of this run, the time spent stepping and its
+    rate apart from the time in all (build, measures, frames, outputs), and what broke."""
+    st = summary.get("stepping") or {}
+    steps = int(st.get("steps", summary.get("steps_after_release", 0)))
+    rate = st.get("steps_per_s")
+    mode = (summary.get("execution") or {}).get("mode", "?")
+    return (f"{summary['name']}: {_count(summary['frames'], 'frame')}, {_count(steps, 'step')}, "
+            f"{float(st.get('time_s', 0.0)):.1f} s stepping ({(rate or 0):,.0f} steps/s, {mode}), "
+            f"{summary['wall_time_s']:.1f} s in all; {_count(summary['broken_links'], 'broken cement link')}, "
+            f"{_count(summary['fragments_final'], 'fragment')}; outputs in {summary['out_dir']}")
+
+
 def _print_summary(ns, summary) -> None:
     if not ns.quiet:
-        print(f"{summary['name']}: {summary['frames']} frames, {summary['steps']} steps in "
-              f"{summary['wall_time_s']:.1f} s ({summary['steps_per_s'] or 0:.0f} steps/s, "
-              f"{(summary.get('execution') or {}).get('mode', '?')}); "
-              f"{summary['broken_links']} broken cement links, {summary['fragments_final']} fragments; "
-              f"outputs in {summary['out_dir']}")
+        print(summary_line(summary))
 
 
 class _UsageError(ValueError):
@@ -211,7 +235,8 @@ def cmd_view(ns) -> int:
 def cmd_export(ns) -> int:
     from .export import export
 
-    path = export(ns.run_dir, ns.to, out=ns.out, frames=ns.frames, force=ns.force, points=ns.points)
+    path = export(ns.run_dir, ns.to, out=ns.out, frames=ns.frames, force=ns.force, points=ns.points,
+                  frame=ns.frame)
     print(f"{ns.to}: {path}")
     return 0
 

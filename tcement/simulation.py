@@ -251,20 +251,33 @@ class Simulation:
                 setattr(env, name, int(snap[f"env.{name}"]))
 
     # ------------------------------------------------------------------ reading
-    def positions(self) -> np.ndarray:
-        """X(n), (N, 3) float64 copy, m."""
-        self._check_alive()
-        return self.state.positions()
+    def visible_masses(self) -> np.ndarray:
+        """Indices (sorted) of the masses that are drawn: all but the hidden ones (the ground's mass,
+        1 m under its plane, and an invisible ceiling's); the pendulum's pivot and bob are in."""
+        hidden = np.zeros(self.model.n, dtype=bool)
+        for h in getattr(self.builder, "hidden_masses", None) or []:
+            hidden[np.asarray(h, dtype=np.int64).reshape(-1)] = True
+        return np.nonzero(~hidden)[0]
 
-    def previous_positions(self) -> np.ndarray:
-        """X(n-1), (N, 3) float64 copy, m."""
+    def positions(self, visible_only: bool = False) -> np.ndarray:
+        """X(n), (N, 3) float64 copy, m (every mass, as indexed by the builder). visible_only: only
+        the rows of :meth:`visible_masses` (no hidden ground mass to skew a minimum)."""
         self._check_alive()
-        return self.state.previous_positions()
+        x = self.state.positions()
+        return x[self.visible_masses()] if visible_only else x
 
-    def velocities(self) -> np.ndarray:
-        """Backward-difference velocity ``(X(n) - X(n-1)) / T = D(n) / T``, (N, 3) float64, m/s."""
+    def previous_positions(self, visible_only: bool = False) -> np.ndarray:
+        """X(n-1), (N, 3) float64 copy, m; visible_only as :meth:`positions`."""
         self._check_alive()
-        return self.state.displacements() / self.dt
+        x = self.state.previous_positions()
+        return x[self.visible_masses()] if visible_only else x
+
+    def velocities(self, visible_only: bool = False) -> np.ndarray:
+        """Backward-difference velocity ``(X(n) - X(n-1)) / T = D(n) / T``, (N, 3) float64, m/s;
+        visible_only as :meth:`positions`."""
+        self._check_alive()
+        v = self.state.displacements() / self.dt
+        return v[self.visible_masses()] if visible_only else v
 
     def set_velocities(self, v) -> None:
         """Set velocities (m/s) by moving X(n-1) = X(n) - v T. Fixed masses stay at rest."""

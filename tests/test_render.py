@@ -283,15 +283,24 @@ def test_renderer_options_are_checked(cube):
         Renderer(sim, W, H, color_by="mass")
     with pytest.raises(RuntimeError, match="closed"):
         r.render(sim)
-    # GGUI holds one window per process: same-size renderers share it, another size must wait
-    with Renderer(sim, 64, 48) as a:
+    # GGUI holds one window per process: same-size renderers share it, and one of another size
+    # reopens it at its size while the first stays open (a notebook re-running a cell); each
+    # draws its own picture, the same as before the other size was drawn
+    from tcement.render.window import SharedWindow
+
+    with Renderer(sim, 64, 48, camera=CUBE_CAMERA) as a:
+        first = a.render(sim)
         with Renderer(sim, 64, 48, style="solid") as b_:
             assert a.render(sim).shape == b_.render(sim).shape == (48, 64, 3)
-        with pytest.raises(RuntimeError, match="one window per process"):
-            Renderer(sim, 80, 60)
-        assert a.render(sim).shape == (48, 64, 3)
-    with Renderer(sim, 80, 60) as c:
+        opened = SharedWindow.opened
+        c = Renderer(sim, 80, 60, camera=CUBE_CAMERA)  # not closed, as a notebook cell leaves it
         assert c.render(sim).shape == (60, 80, 3)
+        assert np.array_equal(a.render(sim), first)
+        assert c.render(sim).shape == (60, 80, 3)
+        assert SharedWindow.opened == opened + 3  # 80x60, 64x48 again, 80x60 again
+    assert c.render(sim).shape == (60, 80, 3)
+    c.close()
+    assert SharedWindow.entry is None and not SharedWindow.users  # the window goes with the last one
 
 
 def hue_at(img, px, py):
@@ -372,3 +381,33 @@ def test_a_movable_camera_draws_what_a_drawing_built_for_that_camera_draws(cube)
             assert np.array_equal(fresh.render(sim), want)  # a refused camera changes nothing
     assert not np.array_equal(first, again)
     assert np.array_equal(again, want)
+
+
+@needs_vulkan
+def test_a_hidden_ceiling_is_drawn_as_a_faint_slab():
+    """Fixed hidden masses (the columns' invisible ceiling block) are drawn as a pale slab where
+    they are, in the automatic camera's view; hidden mobile masses stay unseen, and
+    show_ceiling=False leaves the slab out."""
+    from tcement.render.ceiling import SLAB_COLOR, slab_boxes
+
+    b = tc.SceneBuilder(gravity=(0.0, 0.0, 0.0))
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) * 0.1
+    b.add_masses(corners + [0.0, 0.0, 0.3], 0.01, atom=0)
+    top = b.add_masses(corners[corners[:, 2] == 0] + [0.0, 0.0, 0.45], 0.01, fixed=np.ones(4, bool), atom=1)
+    b.add_links([[0, 1], [int(top[0]), int(top[1])]], tc.ViscoElastic(stiffness=50.0))
+    b.hidden_masses.append(top)
+    sim = b.finalize(dt=1e-4, precision="f64")
+    try:
+        (lo, hi), = slab_boxes(b, sim.positions())
+        assert np.allclose(lo, [-0.05, -0.05, 0.45]) and np.allclose(hi, [0.15, 0.15, 0.45])  # widened
+        with Renderer(sim, W, H, background=WHITE, show_ground=False) as r:
+            img = r.render(sim)
+            px, py, _ = r.project([[0.05, 0.05, 0.45], [-0.04, -0.04, 0.45], [0.14, 0.14, 0.45]])
+        assert np.all((px > 0) & (px < W) & (py > 0) & (py < H))  # the automatic camera shows it
+        pix = img[int(py[0]), int(px[0])].astype(float)
+        assert non_background(img)[int(py[0]), int(px[0])] and hue(pix) @ hue(SLAB_COLOR) > 0.999
+        assert pix.min() > 150  # faint: pale, not dark
+        with Renderer(sim, W, H, camera=r.camera, background=WHITE, show_ground=False, show_ceiling=False) as r2:
+            assert not non_background(r2.render(sim))[int(py[0]), int(px[0])]
+    finally:
+        sim.close()

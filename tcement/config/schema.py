@@ -14,7 +14,7 @@ from .problems import _short, config_error
 
 __all__ = ["Config", "AtomSpec", "CementSpec", "RegionSpec", "ColumnSpec", "WallSpec", "PileSpec",
            "BlockSpec", "MeshSpec", "VaseShape", "SphereShape", "BoxShape", "MESH_ATOM_TYPES", "SceneSpec",
-           "EnvironmentSpec", "SimulationSpec", "OutputSpec",
+           "EnvironmentSpec", "SimulationSpec", "OutputSpec", "COLOR_MODES",
            "MAX_MASSES", "MAX_ATOMS", "MAX_FRAMES", "MAX_STEPS", "MAX_SUBSTEPS", "MAX_HELIX_MASSES",
            "MAX_COORDINATE", "check_limits", "run_length"]
 
@@ -438,11 +438,22 @@ class CameraSpec(_Spec):
         return self
 
 
+#: The renderer's colour modes (tcement.render.drawing.SceneDrawing describes them).
+COLOR_MODES = ("atom", "fragment", "cement_zone", "speed", "stretch")
+
+
 class OutputSpec(_Spec):
-    fps: Num = _f(25.0, "frames per second of metrics, frames and video (the paper's 25)", gt=0, le=10_000)
+    fps: Num = _f(25.0, "frames per second of simulated time: metrics, frames and the video's frames (the "
+                        "paper's 25)", gt=0, le=10_000)
+    playback_fps: Optional[Num] = _f(None, "frames per second the video plays at (default: fps); below fps "
+                                           "it is slow motion, fps / playback_fps times slower", gt=0, le=1000)
     resolution: tuple[Int, Int] = _f((1280, 720), "frame size [width, height], pixels")
-    camera: CameraSpec = _f(CameraSpec(), "camera")
+    camera: CameraSpec = _f(CameraSpec(), "camera (default: automatic, keeping every visible mass of every "
+                                          "frame in the picture)")
     style: Literal["lines", "solid"] = _f("lines", "rendering style: masses and lines (the paper's) or solid")
+    color_by: Optional[Literal[COLOR_MODES]] = _f(
+        None, "colours: atom, fragment, cement_zone (each mass the zone of its most stretched cement link), "
+              "speed or stretch (links by their strain); default fragment in the solid style, atom in lines")
     frames: Bool = _f(True, "write frames/frame_00000.png ...")
     video: Bool = _f(True, "write <name>.mp4")
     plots: Bool = _f(True, "write plots/*.png from the metrics")
@@ -460,6 +471,13 @@ class OutputSpec(_Spec):
         return v
 
 
+def check_name(cls, v):
+    """A run name names its output folder: 1-100 letters, digits, '_', '.', '-'."""
+    if v is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}", v):
+        raise ValueError("a name is 1-100 letters, digits, '_', '.', '-' (it names a folder)")
+    return v
+
+
 class Config(_Spec):
     name: Optional[str] = _f(None, "run name: output folder renders/<name>/ (default: the file's stem)")
     description: str = _f("", "what the scene reproduces")
@@ -469,12 +487,7 @@ class Config(_Spec):
     simulation: SimulationSpec = _f(SimulationSpec(), "time stepping")
     output: OutputSpec = _f(OutputSpec(), "what is written")
 
-    @field_validator("name")
-    @classmethod
-    def _name(cls, v):
-        if v is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}", v):
-            raise ValueError("a name is 1-100 letters, digits, '_', '.', '-' (it names a folder)")
-        return v
+    _name = field_validator("name")(check_name)
 
     # filled by load_config (not part of the schema)
     _source: Optional[str] = None

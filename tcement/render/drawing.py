@@ -14,7 +14,9 @@ or the visible one of the viewer (:mod:`tcement.view`). It draws
 * in the "solid" style, each atom as a flat-shaded surface deforming with its masses,
 * the ground as a checkerboard plane at the ground height (projected with the camera maths
   of :mod:`.camera` and drawn in 2D under the 3D scene: a lit full-screen GGUI mesh costs
-  ~75 ms per light per frame on lavapipe),
+  ~75 ms per light per frame on lavapipe), its tiles sized by the scene, not by the camera, so
+  they keep their size while a moving camera widens,
+* each hidden support (the columns' invisible ceiling block) as a faint slab (:mod:`.ceiling`),
 
 over a vertical background gradient. Colour modes (``color_by``, :data:`COLOR_MODES`) are described
 in :class:`SceneDrawing`. Found here: every point light costs a full fragment-shading pass on
@@ -28,19 +30,22 @@ import taichi as ti
 
 from .. import links as L
 from .. import runtime
+from ..config.schema import COLOR_MODES  # the colour modes, described in SceneDrawing
 from . import colors as C
 from .camera import Camera, camera_from, project, swing_points
-from .geometry import GROUND_CELLS, atom_surface, ground_screen_triangles, max_ground_quads
+from .ceiling import box_corners, slab_boxes, slab_mesh
+from .geometry import GROUND_CELLS, atom_surface, ground_screen_triangles, nice_step
+from .vbo import VertexBuffer
 
 STYLES = ("lines", "solid")
-#: Colour modes: see :class:`SceneDrawing`.
-COLOR_MODES = ("atom", "fragment", "cement_zone", "speed", "stretch")
 #: Atom-link strain (relative change of length since the drawing was built) drawn at full colour
 #: in the "stretch" mode; cement links saturate at their break strain.
 STRETCH_ATOM_FULL = 0.02
 #: Largest number of 2D vertices a drawing whose camera moves may need: the background's 6 and up
-#: to 3 triangles for each ground tile clipped at the near plane.
-MAX_2D_VERTICES = 6 + 9 * max_ground_quads(GROUND_CELLS)
+#: to 3 triangles for each ground tile clipped at the near plane, with at most 2 GROUND_CELLS tiles
+#: each way from the centre (SceneDrawing._tile makes the tiles larger beyond that). Allocated once:
+#: GGUI keeps per-field resources, so a drawing never swaps its fields for larger ones mid-run.
+MAX_2D_VERTICES = 6 + 9 * (4 * GROUND_CELLS) ** 2
 
 def check_color_by(mode: str) -> None:
     """ValueError unless ``mode`` is one of :data:`COLOR_MODES`."""
@@ -152,7 +157,8 @@ class SceneDrawing:
     drawn spheres of resting masses touch it, i.e. raised by the median of ground contact
     radius minus drawn radius; without a ground, under the lowest mass); show_ground; hidden: extra mass indices
     not to draw; background: "gradient" or an RGB triple; builder: where hidden masses, atom
-    names and the ground are read (default ``sim.builder``).
+    names and the ground are read (default ``sim.builder``); show_ceiling: draw the hidden
+    supports (an invisible ceiling) as faint slabs.
 
     color_by (one of :data:`COLOR_MODES`; may be changed between frames):
 
@@ -173,7 +179,7 @@ class SceneDrawing:
                  radius=None, mass_colors=None, fragment_of_atom=None, ground_height=None,
                  show_ground: bool = True, hidden=None, background="gradient", builder=None,
                  positions=None, line_width: float | None = None, radius_scale: float = 0.3,
-                 color_by: str = "atom", movable_camera: bool = False):
+                 color_by: str = "atom", movable_camera: bool = False, show_ceiling: bool = True):
         check_picture(width, height, style, color_by)
         self.color_by = color_by
         if runtime.current() is None:
@@ -271,12 +277,18 @@ class SceneDrawing:
         if gh is None:
             gh = float((x0[vis, 2] - r[vis]).min())
         self.ground_height = float(gh)
+        # ground tiles: about 0.4 x the size of the scene as built (a 1-2-5 size; the same for a run
+        # resumed mid-way)
+        self._tile0 = nice_step(0.4 * max(float(np.linalg.norm(np.ptp(rest_x[vis], axis=0))), 1e-3))
         # The automatic camera frames the objects as built (the same camera when a run is resumed
         # mid-way) and the path of the pendulum's bob; not the ground (the picture shows it behind),
         # nor the pivot (its rod may leave the picture at the top).
         env = np.isin(atom, np.fromiter(getattr(self.builder, "environment_atoms", ()) or (), dtype=np.int64))
         objects = np.nonzero(~hide & ~env)[0]
-        frame_pts = np.concatenate([rest_x[objects if len(objects) else vis], self._swing(rest_x, sim)])
+        slabs = slab_boxes(self.builder, x0) if show_ceiling else []
+        self._slabs = slab_mesh(self.builder if show_ceiling else None, x0)
+        frame_pts = np.concatenate([rest_x[objects if len(objects) else vis], self._swing(rest_x, sim)]
+                                   + [box_corners(a, b) for a, b in slabs])
         pad = float(r[vis].max())
         lo_b, hi_b = frame_pts.min(axis=0) - pad, frame_pts.max(axis=0) + pad
         self.camera: Camera = camera_from(camera, lo_b, hi_b, self.width / self.height, points=frame_pts, pad=pad)
@@ -421,48 +433,25 @@ class SceneDrawing:
                 "stretch": f"strain: blue shorter, red longer (full {100 * STRETCH_ATOM_FULL:g} %)"}[self._color_by]
 
     def _alloc_fields(self) -> None:
-        """GGUI vertex fields, allocated once and refilled from numpy every frame (numpy staging
-        buffers, also allocated once, assemble the data).
-
-        GGUI also takes numpy arrays for spheres and lines, and then compiles its copy kernels
-        once per process instead of once per field (~0.2 s each, so ~1 s for a new
-        renderer's first frame), but each frame then costs ~7x more (8 ms against 1 ms per 12k
-        line vertices, measured), so fields it is."""
-        f4 = np.float32
+        """GGUI vertex buffers in its own layout, made once and refilled from numpy every frame,
+        drawn through GGUI's entry points (:mod:`.vbo`: ti.ui's calls with Taichi fields lost
+        meshes in some frames; these also spare its copy kernels)."""
         self._uploaded_colors = None
         ns, na, nc = len(self._sphere_idx), len(self._atom_links), len(self._cement_links)
         nt = len(self._surface_tris)
-        self._b_sph, self._b_sph_col = np.zeros((ns, 3), f4), np.zeros((ns, 3), f4)
-        self._b_sph_rad = self.radius[self._sphere_idx].astype(f4)
-        self._b_al, self._b_al_col = np.zeros((2 * na, 3), f4), np.zeros((2 * na, 3), f4)
-        self._b_cl, self._b_cl_col = np.zeros((2 * nc, 3), f4), np.zeros((2 * nc, 3), f4)
-
+        self._closed = False
+        self._sph = VertexBuffer(ns)
+        self._sph.set(radii=self.radius[self._sphere_idx])
+        self._al, self._cl = VertexBuffer(2 * na), VertexBuffer(2 * nc)
+        # one mesh: the atoms' surfaces, then the ceiling slabs (buffers kept by the drawing: vbo.py)
+        self._mesh = VertexBuffer(3 * nt + len(self._slabs[0]))
+        self._mesh.set(*self._slabs, start=3 * nt)
         v2, c2 = self._screen_2d()
         self._n_2d = len(v2)
         self._cap_2d = max(MAX_2D_VERTICES, self._n_2d) if self.movable_camera else self._n_2d
-        fb = ti.FieldsBuilder()
-
-        def vec(n, dim=3):
-            f = ti.Vector.field(dim, dtype=ti.f32)
-            fb.dense(ti.i, max(int(n), 1)).place(f)
-            return f
-
-        def sca(n):
-            f = ti.field(dtype=ti.f32)
-            fb.dense(ti.i, max(int(n), 1)).place(f)
-            return f
-
-        self._f_sph, self._f_sph_col, self._f_sph_rad = vec(ns), vec(ns), sca(ns)
-        self._f_al, self._f_al_col = vec(2 * na), vec(2 * na)
-        self._f_cl, self._f_cl_col = vec(2 * nc), vec(2 * nc)
-        self._f_2d, self._f_2d_col = vec(self._cap_2d, 2), vec(self._cap_2d)
-        if nt:
-            self._f_tri, self._f_tri_n, self._f_tri_col = vec(3 * nt), vec(3 * nt), vec(3 * nt)
-        self._tree = fb.finalize()
+        self._layer_2d = VertexBuffer(self._cap_2d)
         if self._n_2d:
             self._upload_2d(v2, c2)
-        if ns:
-            self._f_sph_rad.from_numpy(self._b_sph_rad)
 
     def _screen_2d(self):
         """Background gradient and ground as screen-space triangles for the current camera:
@@ -475,8 +464,9 @@ class SceneDrawing:
             cols2.append(np.array([bot, bot, top, bot, top, top], f4))
         if self.show_ground:
             bg = (C.BACKGROUND_BOTTOM, C.BACKGROUND_TOP) if self._bg is None else (self._bg, self._bg)
-            gv, gc = ground_screen_triangles(self.camera, self.width, self.height, self._ground_center(),
-                                             self._ground_half(), self.ground_height, background=bg)
+            half = self._ground_half()
+            gv, gc = ground_screen_triangles(self.camera, self.width, self.height, self._ground_center(), half,
+                                             self.ground_height, background=bg, step=self._tile(half))
             verts2.append(gv)
             cols2.append(gc)
         v2 = np.concatenate(verts2) if verts2 else np.zeros((0, 2), f4)
@@ -484,18 +474,14 @@ class SceneDrawing:
         return v2.astype(f4), c2.astype(f4)
 
     def _upload_2d(self, v2, c2) -> None:
-        """Fill the 2D fields; the room left over (a movable camera's) holds degenerate triangles
-        at the origin, which cover no pixel."""
-        if len(v2) < self._cap_2d:
-            pad = self._cap_2d - len(v2)
-            v2 = np.concatenate([v2, np.zeros((pad, 2), np.float32)])
-            c2 = np.concatenate([c2, np.zeros((pad, 3), np.float32)])
-        self._f_2d.from_numpy(v2)
-        self._f_2d_col.from_numpy(c2)
+        """Fill the 2D layer's buffer; the room left over (a movable camera's) holds degenerate
+        triangles at the origin, which cover no pixel."""
+        self._layer_2d.set(positions=v2, colors=c2)
+        self._layer_2d.clear(len(v2))
 
     def _ground_center(self):
         vis = ~self.hidden
-        x = self._x0
+        x = self._rest_x  # as built: the same ground for a run resumed mid-way
         if not np.any(vis):
             return np.zeros(2)
         return 0.5 * (x[vis, :2].min(0) + x[vis, :2].max(0))
@@ -504,6 +490,14 @@ class SceneDrawing:
         cam = self.camera
         c = cam.lookat
         return float(max(3.0 * np.linalg.norm(cam.position[:2] - c[:2]), cam.distance, 1e-3))
+
+    def _tile(self, half: float) -> float:
+        """Side (m) of the ground's tiles for a ground of half-width ``half``: the scene's tile, made
+        2, 4, ... times larger only when there would be more than 2 GROUND_CELLS tiles per half-width."""
+        step = self._tile0
+        while half / step > 2 * GROUND_CELLS:
+            step *= 2.0
+        return step
 
     @staticmethod
     def _behind(camera: Camera) -> np.ndarray:
@@ -588,23 +582,19 @@ class SceneDrawing:
             return
         col = colors.astype(np.float32)
         if len(self._sphere_idx):
-            self._b_sph_col[...] = col[self._sphere_idx]
-            self._f_sph_col.from_numpy(self._b_sph_col)
+            self._sph.set(colors=col[self._sphere_idx])
         if len(self._atom_links):
             if atom_link_colors is None:
                 p = self._pairs[self._atom_links]
-                self._b_al_col[...] = (0.55 * col[p]).reshape(-1, 3)
+                self._al.set(colors=(0.55 * col[p]).reshape(-1, 3))
             else:
-                lc = np.asarray(atom_link_colors, dtype=np.float32)
-                self._b_al_col[0::2] = lc
-                self._b_al_col[1::2] = lc
-            self._f_al_col.from_numpy(self._b_al_col)
+                self._al.set(colors=np.repeat(np.asarray(atom_link_colors, dtype=np.float32), 2, axis=0))
         if len(self._surface_tris):
-            self._f_tri_col.from_numpy(col[self._surface_tris].reshape(-1, 3))
+            self._mesh.set(colors=col[self._surface_tris].reshape(-1, 3))
         self._uploaded_colors = colors.copy() if atom_link_colors is None else None
 
     def _check_alive(self) -> None:
-        if getattr(self, "_tree", None) is None:
+        if getattr(self, "_closed", True):
             raise RuntimeError("this drawing is closed")
         if self._generation != runtime.generation():
             raise RuntimeError("Taichi was re-initialised after this drawing was built; build it again")
@@ -642,16 +632,14 @@ class SceneDrawing:
         xf = x.astype(np.float32)
         hide_pt = self._hide_point
         if len(self._sphere_idx):
-            np.take(xf, self._sphere_idx, axis=0, out=self._b_sph)
-            self._f_sph.from_numpy(self._b_sph)
+            self._sph.set(positions=xf[self._sphere_idx])
         if len(self._atom_links):
             p = self._pairs[self._atom_links]
             v = xf[p]  # (l, 2, 3)
             broken = ls[self._atom_links] != 0
             if np.any(broken):
                 v[broken] = hide_pt
-            self._b_al[...] = v.reshape(-1, 3)
-            self._f_al.from_numpy(self._b_al)
+            self._al.set(positions=v.reshape(-1, 3))
         if len(self._cement_links):
             p = self._pairs[self._cement_links]
             v = xf[p]
@@ -661,17 +649,12 @@ class SceneDrawing:
             col = np.asarray(cement_col).astype(np.float32)
             broken = ls[self._cement_links] != 0
             v[broken] = hide_pt
-            self._b_cl[...] = v.reshape(-1, 3)
-            self._b_cl_col[0::2] = col
-            self._b_cl_col[1::2] = col
-            self._f_cl.from_numpy(self._b_cl)
-            self._f_cl_col.from_numpy(self._b_cl_col)
+            self._cl.set(positions=v.reshape(-1, 3), colors=np.repeat(col, 2, axis=0))
         if len(self._surface_tris):
             tv = xf[self._surface_tris]  # (t, 3, 3)
             nrm = np.cross(tv[:, 1] - tv[:, 0], tv[:, 2] - tv[:, 0])
             nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-30)
-            self._f_tri.from_numpy(tv.reshape(-1, 3))
-            self._f_tri_n.from_numpy(np.repeat(nrm, 3, axis=0).astype(np.float32))
+            self._mesh.set(positions=tv.reshape(-1, 3), normals=np.repeat(nrm, 3, axis=0))
 
     def draw(self, canvas, scene) -> None:
         """Draw the fields as last updated into a GGUI ``canvas`` and its ``scene``."""
@@ -688,7 +671,7 @@ class SceneDrawing:
             # Background gradient and ground, drawn in 2D under the 3D scene (the ground lies
             # below everything); a lit GGUI mesh covering the screen would cost ~75 ms per
             # light per frame on lavapipe.
-            canvas.triangles(self._f_2d, per_vertex_color=self._f_2d_col)
+            self._layer_2d.triangles(canvas)
         scene.set_camera(tc)
         s, u, f = cam.basis()
         dist = cam.distance
@@ -697,15 +680,10 @@ class SceneDrawing:
         # full pass of fragment shading.
         scene.ambient_light((0.40, 0.40, 0.42))
         scene.point_light(tuple(key), (0.78, 0.77, 0.74))
-        if len(self._surface_tris):
-            scene.mesh(self._f_tri, normals=self._f_tri_n, per_vertex_color=self._f_tri_col, two_sided=True)
-        if len(self._sphere_idx):
-            scene.particles(self._f_sph, radius=float(self.radius.mean()), per_vertex_color=self._f_sph_col,
-                            per_vertex_radius=self._f_sph_rad)
-        if len(self._atom_links):
-            scene.lines(self._f_al, width=self._w_atom, per_vertex_color=self._f_al_col)
-        if len(self._cement_links):
-            scene.lines(self._f_cl, width=self._w_cement, per_vertex_color=self._f_cl_col)
+        self._mesh.mesh(scene, two_sided=True)
+        self._sph.particles(scene, float(self.radius.mean()))
+        self._al.lines(scene, self._w_atom)
+        self._cl.lines(scene, self._w_cement)
         canvas.scene(scene)
 
     # ------------------------------------------------------------------ helpers
@@ -720,11 +698,9 @@ class SceneDrawing:
 
     @property
     def closed(self) -> bool:
-        return getattr(self, "_tree", None) is None
+        return getattr(self, "_closed", True)
 
     def close(self) -> None:
-        """Free the vertex fields."""
-        tree = getattr(self, "_tree", None)
-        self._tree = None
-        if tree is not None and self._generation == runtime.generation():
-            tree.destroy()
+        """Drop the vertex buffers (GGUI reads them only while drawing)."""
+        self._closed = True
+        self._sph = self._al = self._cl = self._mesh = self._layer_2d = None

@@ -10,7 +10,7 @@ from . import colors as C
 #: Atom names drawn as masses and lines even in the "solid" style (their convex hull would hide
 #: the shape: a helix is a thin spring).
 LINEIC_ATOMS = ("helix",)
-#: Cells along each side of the ground's checkerboard.
+#: Cells along each side of the ground's checkerboard (the default tile size).
 GROUND_CELLS = 24
 
 
@@ -154,10 +154,11 @@ def nice_step(x: float) -> float:
     return float((5.0 if m >= 5 else 2.0 if m >= 2 else 1.0) * 10 ** e)
 
 
-def ground_quads(center_xy, half: float, height: float, cells: int = GROUND_CELLS):
+def ground_quads(center_xy, half: float, height: float, cells: int = GROUND_CELLS, step: float | None = None):
     """Checkerboard ground tiles at z = ``height`` (m): corners (q, 4, 3) counter-clockwise seen
-    from above, colours (q, 3) and the tile size (m). Tiles are aligned with the world grid."""
-    step = nice_step(2.0 * half / cells)
+    from above, colours (q, 3) and the tile size (m; default the 1-2-5 size giving about ``cells``
+    tiles across). Tiles are aligned with the world grid."""
+    step = nice_step(2.0 * half / cells) if step is None else float(step)
     cx, cy = (np.round(np.asarray(center_xy, dtype=np.float64) / step) * step)
     k = max(int(np.ceil(half / step)), 1)
     ix = np.arange(-k, k)
@@ -198,7 +199,7 @@ def max_ground_quads(cells: int = GROUND_CELLS) -> int:
 
 def ground_screen_triangles(camera, width: int, height: int, center_xy, half: float, ground_z: float,
                             light_dir=(0.35, -0.45, 0.82), cells: int = GROUND_CELLS,
-                            background=(C.BACKGROUND_BOTTOM, C.BACKGROUND_TOP)):
+                            background=(C.BACKGROUND_BOTTOM, C.BACKGROUND_TOP), step: float | None = None):
     """The ground plane as screen-space triangles for ``canvas.triangles``: vertices (t*3, 2) in
     GGUI canvas coordinates ([0, 1], origin bottom-left), per-vertex colours (t*3, 3), float32.
 
@@ -214,7 +215,7 @@ def ground_screen_triangles(camera, width: int, height: int, center_xy, half: fl
     The triangles come tile by tile, in the order of :func:`ground_quads`."""
     from .camera import project  # local: camera imports nothing from here
 
-    quads, col, step = ground_quads(center_xy, half, ground_z, cells)
+    quads, col, step = ground_quads(center_xy, half, ground_z, cells, step)
     s, u, f = camera.basis()
     ld = np.asarray(light_dir, dtype=np.float64)
     ld = ld / np.linalg.norm(ld)

@@ -59,9 +59,10 @@ class Renderer:
     :class:`~tcement.render.drawing.SceneDrawing` (sim, width, height, style, camera and the
     options documented there) and draws it into the process's hidden GGUI window.
 
-    GGUI holds one window per process: renderers of the same size share it; opening one of
-    another size while one is open raises RuntimeError, as does opening one while a viewer's
-    window is open. Close renderers (``close()`` or ``with``). The first frame of a renderer
+    GGUI holds one window per process (:mod:`.window`): renderers of the same size share it, one
+    of another size reopens it at its size (so renderers of any sizes may be open at once, as a
+    notebook re-running a cell leaves them); opening one while a viewer's window is open raises
+    RuntimeError. Close renderers (``close()`` or ``with``). The first frame of a renderer
     compiles GGUI's copy kernels (~1 s on CPU).
     """
 
@@ -75,12 +76,12 @@ class Renderer:
         self._window = None
         self._win = None
         self.drawing = SceneDrawing(sim, width, height, style, camera, **options)
+        self._size = (self.drawing.width, self.drawing.height)
         try:
-            self._win = SharedWindow.acquire((self.drawing.width, self.drawing.height))
+            self._use_window(SharedWindow.acquire(self._size))
         except BaseException:
             self.drawing.close()
             raise
-        self._window, self._canvas, self._scene = self._win["window"], self._win["canvas"], self._win["scene"]
         _LIVE.add(self)
         self.timings: list[dict] = []
         self.frames = 0
@@ -106,6 +107,10 @@ class Renderer:
     def color_by(self, mode: str) -> None:
         self.drawing.color_by = mode
 
+    def _use_window(self, entry) -> None:
+        self._win = entry
+        self._window, self._canvas, self._scene = entry["window"], entry["canvas"], entry["scene"]
+
     def _check_alive(self) -> None:
         if self._window is None:
             raise RuntimeError("this Renderer is closed")
@@ -124,6 +129,8 @@ class Renderer:
         self.drawing.update(sim, positions=positions, link_states=link_states, mass_colors=mass_colors,
                             fragment_of_atom=fragment_of_atom, fragments=fragments)
         t1 = time.perf_counter()
+        if SharedWindow.entry is not self._win:  # a renderer of another size drew since: back to ours
+            self._use_window(SharedWindow.use(self._size))
         self.drawing.draw(self._canvas, self._scene)
         t2 = time.perf_counter()
         buf = self._window.get_image_buffer_as_numpy()  # the one read-back of this frame
@@ -158,8 +165,8 @@ class Renderer:
         finally:
             self._window = None
             _LIVE.discard(self)
-            SharedWindow.release(self._win)
             self._win = None
+            SharedWindow.release(self._size)
 
     def __enter__(self):
         return self

@@ -2,9 +2,13 @@
 of a viewer (:mod:`tcement.view`).
 
 GGUI cannot hold two windows: with two open, destroying either one crashes the process (segfault)
-at the next use of the other or at exit. So offscreen renderers of one size share a hidden window
-(each frame is drawn and read back within one ``render`` call, so sharing is safe), a renderer of
-another size must wait until the others are closed, and a viewer's visible window excludes both.
+at the next use of the other or at exit; closing a window and opening one of another size works.
+So offscreen renderers of one size share a hidden window (each frame is drawn and read back within
+one ``render`` call, so sharing is safe); a renderer of another size closes it and opens one of its
+own size, and a renderer finding the window at another size when it draws opens one of its size
+again (:meth:`SharedWindow.use`): renderers of any sizes may be open at once, as a notebook that
+re-runs a cell leaves them, each switch of size costing a window's opening. A viewer's visible
+window excludes the hidden one.
 Dear ImGui writes ``imgui.ini`` into the working directory when a window goes (at destroy, or at
 exit for a window never destroyed), so windows are destroyed from a scratch directory.
 """
@@ -37,39 +41,53 @@ def destroy_window(window) -> None:
 class SharedWindow:
     """Ownership of the process's GGUI window (class-level state: there is one per process)."""
 
-    entry = None  # dict(window, canvas, scene, size, users) of the hidden window
+    entry = None  # dict(window, canvas, scene, size) of the hidden window
+    users: dict = {}  # (width, height) -> open renderers of that size
+    opened = 0  # hidden windows opened in this process
     visible = None  # the visible window's owner (a description string) while one is open
 
     @classmethod
     def acquire(cls, size):
-        """The hidden window of ``size`` (width, height), opened on first use; counted."""
+        """A renderer of ``size`` (width, height) starts: the hidden window, made that size; counted."""
+        size = (int(size[0]), int(size[1]))
+        e = cls.use(size)
+        cls.users[size] = cls.users.get(size, 0) + 1
+        return e
+
+    @classmethod
+    def use(cls, size):
+        """The hidden window, of ``size``: the open one, or a new one of that size after closing
+        the one of another size."""
         if cls.visible is not None:
             raise RuntimeError(f"{cls.visible} is open; GGUI allows one window per process, so close it "
                                "before rendering offscreen")
+        size = (int(size[0]), int(size[1]))
         e = cls.entry
+        if e is not None and e["size"] == size:
+            return e
         if e is not None:
-            if e["size"] == size:
-                e["users"] += 1
-                return e
-            raise RuntimeError(
-                f"a Renderer of {e['size'][0]}x{e['size'][1]} pixels is open; GGUI allows one window per "
-                f"process, so close() it before opening one of {size[0]}x{size[1]}")
+            cls.entry = None
+            destroy_window(e["window"])
         try:
             window = ti.ui.Window("tcement", size, show_window=False, vsync=False)
             canvas, scene = window.get_canvas(), window.get_scene()
         except Exception as err:  # GGUI raises RuntimeError("Vulkan must be available for GGUI") etc.
             raise RenderUnavailable(
                 f"rendering disabled: GGUI could not open an offscreen window ({err}); {INSTALL_HINT}") from None
-        cls.entry = {"window": window, "canvas": canvas, "scene": scene, "size": size, "users": 1}
+        cls.entry = {"window": window, "canvas": canvas, "scene": scene, "size": size}
+        cls.opened += 1
         return cls.entry
 
     @classmethod
-    def release(cls, e) -> None:
-        if e is None or cls.entry is not e:
-            return
-        e["users"] -= 1
-        if e["users"] <= 0:
-            cls.entry = None
+    def release(cls, size) -> None:
+        """A renderer of ``size`` closes; the hidden window goes with the last renderer."""
+        size = (int(size[0]), int(size[1]))
+        if cls.users.get(size, 0) > 0:
+            cls.users[size] -= 1
+            if not cls.users[size]:
+                del cls.users[size]
+        if not cls.users and cls.entry is not None:
+            e, cls.entry = cls.entry, None
             destroy_window(e["window"])
 
     @classmethod
@@ -93,6 +111,7 @@ class SharedWindow:
 
     @classmethod
     def close_all(cls) -> None:
-        if cls.entry is not None:
-            cls.entry["users"] = 1
-            cls.release(cls.entry)
+        cls.users.clear()
+        e, cls.entry = cls.entry, None
+        if e is not None:
+            destroy_window(e["window"])

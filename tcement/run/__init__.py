@@ -1,12 +1,13 @@
 """Headless run of ``tcement run`` (package: loop.py runs it, outcome.py measures it, outputs.py
-writes its folder and checkpoints, rendering.py draws it, schedule.py says when its frames come):
-build the scene (construction stage),
+writes its folder and checkpoints, rendering.py draws it, schedule.py says when its frames come,
+scene.py runs a scene built in Python through the same loop: :func:`run_scene`): build the scene
+(construction stage),
 step it frame by frame, measure, optionally render, and write the outputs of one run into a
 folder::
 
     metrics.csv           one row per frame (t since release, energies, broken links, fragments, ...)
     breaks.csv            the break log (every cement link that reached zone 4)
-    summary.json          counts, timings and the outcome measures below
+    summary.json          counts, timings, the camera of every frame and the outcome measures below
     config.resolved.yaml  the validated config with every default, the tcement version and seed
     frames/, <name>.mp4   when tcement.render is available and Vulkan works (optional)
     plots/*.png           from the metrics, when matplotlib is there
@@ -17,6 +18,14 @@ folder::
 
 All times in the outputs are seconds since the release (the end of the construction stage,
 ``t_release`` in the summary). Every file is written under a temporary name and renamed.
+
+Run facts (summary.json), besides the counts and timings: ``stepping`` (``steps`` stepped by this
+process, ``time_s`` spent in the steps alone, ``steps_per_s`` their rate; the frame loop also
+measures, renders and writes), ``fps`` (simulated frames per second), ``playback_fps`` (of the
+video) and ``slow_motion`` (fps / playback_fps), ``resolution``, ``style``, ``color_by``, and
+``camera``: one entry per frame, ``{"position", "lookat", "up", "fov_deg"}`` (m, degrees: the
+vertical field of view for ``resolution``), the camera each frame is drawn with (recorded also when
+nothing is drawn).
 
 Outcome measures (summary.json):
 
@@ -39,13 +48,14 @@ Outcome measures (summary.json):
 """
 
 from .loop import RunInterrupted, resume, run
+from .scene import run_scene, scene_info
 from .outcome import IMPACT_WINDOW, METRIC_COLUMNS, REST_SPEED, Tracker
 from .outputs import (CHECKPOINT_DIR, CHECKPOINT_FILE, CHECKPOINT_VERSION, OUTPUT_NAMES, RUN_DEPENDENT_KEYS,
                       NoCheckpoint, OutputExists, load_checkpoint, prepare_output, save_checkpoint_files)
 from .rendering import picture_of
 from .schedule import frame_schedule, frames_until, steps_per_frame
 
-__all__ = ["run", "resume", "OutputExists", "NoCheckpoint", "RunInterrupted", "prepare_output", "Tracker",
+__all__ = ["run", "resume", "run_scene", "scene_info", "OutputExists", "NoCheckpoint", "RunInterrupted", "prepare_output", "Tracker",
            "load_checkpoint", "save_checkpoint_files", "REST_SPEED", "IMPACT_WINDOW", "METRIC_COLUMNS",
            "RUN_DEPENDENT_KEYS", "OUTPUT_NAMES", "CHECKPOINT_DIR", "CHECKPOINT_FILE", "CHECKPOINT_VERSION",
            "picture_of", "frame_schedule", "frames_until", "steps_per_frame"]

@@ -14,7 +14,7 @@ import numpy as np
 from .outcome import METRIC_COLUMNS, Tracker
 from .outputs import (CHECKPOINT_DIR, CHECKPOINT_VERSION, NoCheckpoint, _atomic_write, _csv_text, _json_safe,
                       _save_npz, load_checkpoint, prepare_output, save_checkpoint_files)
-from .rendering import _Render
+from .rendering import _Render, color_by, playback_fps, run_framing
 from .schedule import frame_schedule
 from .trajectory import TRAJECTORY_FILE, TrajectoryWriter
 from ..timings import Timings, startup_seconds
@@ -93,22 +93,27 @@ def resume(out_dir, progress: bool | None = None, log=None, cfg=None, background
 
 
 def _execute(cfg, out: Path, plan: dict, progress, log, checkpoint=None, startup=None,
-             background_plots: bool = False) -> dict:
+             background_plots: bool = False, make_sim=None, keep_sim: bool = False) -> dict:
+    """The run of ``cfg`` (a Config, or the settings of :func:`tcement.run.scene.run_scene`) into
+    ``out``. make_sim: a function returning the finalized Simulation (default: build_scene(cfg));
+    keep_sim: leave it open at the end (the caller's)."""
     plotter = None
     if background_plots and cfg.output.plots:
         from .plotter import BackgroundPlots
 
         plotter = BackgroundPlots.start()
     try:
-        return _execute_with(cfg, out, plan, progress, log, checkpoint, startup, plotter)
+        return _execute_with(cfg, out, plan, progress, log, checkpoint, startup, plotter, make_sim, keep_sim)
     finally:
         if plotter is not None:
             plotter.cancel()
 
 
-def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup, plotter) -> dict:
+def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup, plotter, make_sim=None,
+                  keep_sim: bool = False) -> dict:
     from .. import __version__
     from ..config import dump_config
+    from ..render.framing import camera_record
     from ..scenes import build_scene
 
     if log is None:
@@ -122,7 +127,11 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
     if startup is not None:
         T.add("startup", startup)
     t_start = time.perf_counter()
-    sim = build_scene(cfg, arch=arch, timings=T)
+    if make_sim is None:
+        sim = build_scene(cfg, arch=arch, timings=T)
+    else:
+        with T.phase("compile"):  # a scene built in Python: its finalize (fields, kernels)
+            sim = make_sim()
     build_s = time.perf_counter() - t_start
     info = sim.scene
     steps_per_frame, _, nframes = frame_schedule(cfg, still_at)
@@ -138,6 +147,8 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
                                f"config gives {steps_per_frame}")
     with T.phase("measures"):
         tracker = Tracker(sim)
+        framing = run_framing(sim, cfg)  # the camera of every frame (recorded also when nothing is drawn)
+    cameras: list = []
     want_images = render and (frames or video or still_at is not None)
     renderer = None
     if want_images:
@@ -145,19 +156,23 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
             renderer = _Render(sim, cfg, out, frames or frame_dir is not None, video, log, frame_dir=frame_dir,
                                start=first if checkpoint is not None else 0)
 
-    def draw() -> None:  # one frame: its rendering is timed by _Render, the rest is PNG/MP4 encoding
+    def draw(cam) -> None:  # one frame: its rendering is timed by _Render, the rest is PNG/MP4 encoding
         r0, t0 = renderer.frame_s, time.perf_counter()
-        renderer.add(sim)
+        renderer.add(sim, cam)
         drawn = renderer.frame_s - r0
         T.add("render", drawn)
         T.add("encode", time.perf_counter() - t0 - drawn)
 
-    def measure(frame: int) -> None:
+    def measure(frame: int):
+        """Measure the frame; returns its camera."""
         with T.phase("measures"):
             rows.append(tracker.measure(frame))
+            cam = framing.update(tracker.last_x, tracker.last_v)
+            cameras.append(camera_record(cam))
         if traj is not None:
             with T.phase("trajectory"):
                 _traj_add(traj, tracker, rows[-1], sim)
+        return cam
 
     if render and renderer is None and not (frames or video):
         log("rendering off (output.frames and output.video are false)")
@@ -166,6 +181,8 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
         sim.set_state(snap)
         tracker.set_state(trk, meta["tracker"])
         rows = meta["rows"]
+        framing.set_state(meta["camera"]["state"])
+        cameras = meta["camera"]["frames"]
         if plan.get("trajectory"):
             traj = TrajectoryWriter.reopen(out / TRAJECTORY_FILE, sim, first)
         log(f"resuming {cfg.name} at frame {first} of {nframes} (t = {rows[-1]['t']:.4g} s)")
@@ -174,9 +191,9 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
             with T.phase("trajectory"):
                 traj = TrajectoryWriter.create(out / TRAJECTORY_FILE, sim, cfg, steps_per_frame, __version__)
         rows = []
-        measure(0)
+        cam = measure(0)
         if renderer is not None:
-            draw()
+            draw(cam)
     steps0 = int(meta["steps0"]) if checkpoint is not None else sim.steps
 
     def save_checkpoint(frame: int) -> None:
@@ -186,7 +203,7 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
         meta_out = {"version": CHECKPOINT_VERSION, "tcement_version": __version__, "config": dump_config(cfg),
                     "source": cfg._source, "plan": plan, "frame": frame, "nframes": nframes,
                     "steps_per_frame": steps_per_frame, "steps0": steps0, "rows": rows, "tracker": t_data,
-                    "seed": s.seed}
+                    "seed": s.seed, "camera": {"state": framing.get_state(), "frames": cameras}}
         save_checkpoint_files(out, meta_out, sim.get_state(), t_arrays)
 
     use_bar = sys.stdout.isatty() if progress is None else progress
@@ -208,9 +225,9 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
         for f in range(first, nframes + 1):
             with T.phase("stepping"):
                 tracker.advance(steps_per_frame)
-            measure(f)
+            cam = measure(f)
             if renderer is not None:
-                draw()
+                draw(cam)
             if every and f % every == 0 and f < nframes:
                 with T.phase("outputs"):
                     save_checkpoint(f)
@@ -227,7 +244,8 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
             renderer.close(discard=True)
         if traj is not None:
             traj.close()
-        sim.close()
+        if not keep_sim:
+            sim.close()
         where = (f"the last checkpoint is frame {last_ck}: continue with `tcement run --resume {out}`"
                  if last_ck is not None else "no checkpoint was written yet")
         raise RunInterrupted(f"run interrupted at frame {f} of {nframes}; {where}") from None
@@ -306,6 +324,11 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
         "arch": arch,
         "execution": dict(sim.execution),
         "fps": o.fps,
+        "playback_fps": playback_fps(o),
+        "slow_motion": o.fps / playback_fps(o),
+        "resolution": [int(v) for v in o.resolution],
+        "style": o.style,
+        "color_by": color_by(o),
         "frames": len(rows),
         "steps_per_frame": steps_per_frame,
         "t_release": t_rel,
@@ -317,6 +340,8 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
         "sim_wall_s": sim_s,
         "wall_time_s": wall,
         "steps_per_s": sess_steps / sim_s if sim_s > 0 and sess_steps else None,
+        "stepping": {"steps": int(sess_steps), "time_s": T.get("stepping"),
+                     "steps_per_s": sess_steps / T.get("stepping") if T.get("stepping") > 0 and sess_steps else None},
         "broken_links": int(sim.broken_links()),
         "fragments_final": rows[-1]["fragments"],
         "fragment_sizes_final": sorted((len(g) for g in tracker.last.get("frags", [])), reverse=True),
@@ -329,12 +354,14 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
         "trajectory": TRAJECTORY_FILE if traj is not None else None,
         "trajectory_time_s": traj.write_s if traj is not None else 0.0,
         "still": str(still_path) if still_path else None,
+        "camera": cameras,
         "error": None if error is None else f"{type(error).__name__}: {error}",
     }
     summary.update(tracker.outcomes(rows))
     summary["timings"] = T.report(wall)
     _atomic_write(out / "summary.json", json.dumps(_json_safe(summary), indent=2) + "\n")
-    sim.close()
+    if not keep_sim:
+        sim.close()
     if error is not None:
         log(f"the run stopped at frame {len(rows) - 1} of {nframes}; what was measured until then is in {out}")
         raise error

@@ -19,11 +19,11 @@ OUTPUT_NAMES = ("metrics.csv", "summary.json", "breaks.csv", "config.resolved.ya
 #: Keys of summary.json that say how the run went on this machine (timings, resuming), not what
 #: was simulated: everything else is identical between an uninterrupted and a resumed run.
 RUN_DEPENDENT_KEYS = ("build_time_s", "sim_wall_s", "wall_time_s", "steps_per_s", "render_time_s",
-                      "resumed_from_frame", "out_dir", "execution", "trajectory_time_s", "timings")
+                      "resumed_from_frame", "out_dir", "execution", "trajectory_time_s", "timings", "stepping")
 
 CHECKPOINT_DIR = "checkpoint"
 CHECKPOINT_FILE = "state.npz"
-CHECKPOINT_VERSION = 3  # 2: damped-link lengths and the contact grid; 3: summed Verlet (anchor, offset, D)
+CHECKPOINT_VERSION = 4  # 2: damped-link lengths and the contact grid; 3: summed Verlet (anchor, offset, D); 4: the camera's
 
 
 class OutputExists(FileExistsError):

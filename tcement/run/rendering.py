@@ -1,5 +1,6 @@
 """The optional rendering block of a run: a Renderer and a FrameWriter, or nothing (with one line
-saying why)."""
+saying why); the camera of every frame (:func:`run_framing`) and the output options the loop reads
+(:func:`playback_fps`, :func:`color_by`)."""
 
 from __future__ import annotations
 
@@ -10,10 +11,37 @@ from pathlib import Path
 def picture_of(cfg) -> dict:
     """The pictures a run of ``cfg`` draws, as :class:`tcement.render.Renderer` arguments: width,
     height (pixels), style, camera (the parts ``output.camera`` gives; the automatic camera's rule
-    fills in the rest)."""
+    fills in the rest), color_by (:func:`color_by`)."""
     o = cfg.output
-    cam = {k: v for k, v in o.camera.model_dump().items() if v is not None}
-    return {"width": int(o.resolution[0]), "height": int(o.resolution[1]), "style": o.style, "camera": cam}
+    return {"width": int(o.resolution[0]), "height": int(o.resolution[1]), "style": o.style,
+            "camera": camera_spec(o), "color_by": color_by(o)}
+
+
+def playback_fps(o) -> float:
+    """Frames per second of the video: ``output.playback_fps``, by default ``output.fps``."""
+    return float(o.playback_fps if getattr(o, "playback_fps", None) is not None else o.fps)
+
+
+def color_by(o) -> str:
+    """``output.color_by``; by default fragment colours in the solid style, atom colours in lines."""
+    c = getattr(o, "color_by", None)
+    return c if c is not None else ("fragment" if o.style == "solid" else "atom")
+
+
+def camera_spec(o) -> dict:
+    """``output.camera`` as a dict of the parts given (the rest: the automatic camera's)."""
+    cam = o.camera.model_dump() if hasattr(o.camera, "model_dump") else dict(o.camera)
+    return {k: v for k, v in cam.items() if v is not None}
+
+
+def run_framing(sim, cfg):
+    """The camera rule of a run of ``cfg`` (:class:`tcement.render.framing.Framing`): a fixed
+    ``output.camera.position`` wins; otherwise every visible mass of every frame is kept in view."""
+    from ..render.framing import scene_framing
+
+    o = cfg.output
+    return scene_framing(sim, int(o.resolution[0]), int(o.resolution[1]), camera_spec(o), playback_fps(o),
+                         fps=o.fps)
 
 
 class _Render:
@@ -36,7 +64,7 @@ class _Render:
             log(f"rendering skipped: {msg}")
             return
         try:
-            self.renderer = Renderer(sim, **picture_of(cfg))
+            self.renderer = Renderer(sim, **picture_of(cfg), movable_camera=True)
         except Exception as e:  # the renderer must never stop a run
             log(f"rendering skipped: {type(e).__name__}: {e}")
             self.renderer = None
@@ -45,7 +73,7 @@ class _Render:
             try:
                 from ..video import FrameWriter
 
-                self.writer = FrameWriter(out, fps=o.fps, video_name=f"{cfg.name}.mp4", frames=frames, video=video,
+                self.writer = FrameWriter(out, fps=playback_fps(o), video_name=f"{cfg.name}.mp4", frames=frames, video=video,
                                           frame_dir=frame_dir, start=start)
                 self.replayed = int(start)
             except FileNotFoundError:  # resuming without the frames written before
@@ -73,7 +101,15 @@ class _Render:
         self.count += 1
         return img
 
-    def add(self, sim) -> None:
+    def add(self, sim, camera=None) -> None:
+        """Draw and write the next frame, seen by ``camera`` (default: the renderer's)."""
+        if self.renderer is not None and camera is not None:
+            try:
+                self.renderer.drawing.set_camera(camera)  # (also for a still drawn after the last frame)
+            except Exception as e:
+                self.log(f"rendering stopped: {type(e).__name__}: {e}")
+                self.close(discard=True)
+                return
         if self.writer is None:
             return
         img = self.image(sim)

@@ -1,0 +1,227 @@
+"""``tc.run_scene`` (a scene built in Python through the run loop of ``tcement run``), the camera
+that keeps every visible mass of every frame in the picture, slow motion, visible masses."""
+
+import json
+
+import numpy as np
+import pytest
+
+import tcement as tc
+from tcement.builder import rotation_matrix
+from tcement.cli import main, summary_line
+from tcement.config import ConfigError
+from tcement.render import rendering_available
+from tcement.render.camera import Camera, auto_camera, project
+from tcement.render.framing import GROUND_MARGIN
+from tcement.run import RUN_DEPENDENT_KEYS
+
+RENDER, WHY = rendering_available()
+W, H = 160, 120
+
+PAIR = """name: pair
+scene:
+  blocks:
+    - atom: {type: cube, mesh: 0.02, mass: 0.01, stiffness: 2000, damping: 0.5}
+      position: [0.0, 0.0, 0.05]
+    - atom: {type: cube, mesh: 0.02, mass: 0.01, stiffness: 2000, damping: 0.5}
+      position: [0.0, 0.0, 0.09]
+cement: {stiffness: 3000, damping: 0.2, contact_distance: 0.021}
+simulation: {dt: 2.0e-4, duration: 0.2, threads: 1}
+output: {resolution: [160, 120]}
+"""
+
+
+def cube():
+    return tc.atoms.cube(mesh=0.02, mass=0.01, stiffness=2000, damping=0.5, prestress=0.01)
+
+
+def pair_builder():
+    """PAIR built in Python with the calls tcement.scenes makes for it (the config's defaults)."""
+    b = tc.SceneBuilder(gravity=(0.0, 0.0, -9.81), medium_damping=1e-4)
+    b.add_atom(cube(), position=(0.0, 0.0, 0.05))
+    b.add_atom(cube(), position=(0.0, 0.0, 0.09))
+    b.enable_collisions(tc.ViscoElasticBuffer(stiffness=5000.0, threshold=0.02, damping=0.2), radius=0.01)
+    b.add_ground(height=0.0, stiffness=2.0e4, damping=2.0)
+    b.cement(tc.Cement(stiffness=3000.0, damping=0.2), contact_distance=0.021)
+    return b
+
+
+def files(folder):
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file())
+
+
+def test_run_scene_writes_what_tcement_run_writes(tmp_path, capsys):
+    """The same scene from a config (`tcement run`) and from a builder (`tc.run_scene`): the same
+    files, the same final state bit for bit, the same metrics, breaks and frames."""
+    cfg = tmp_path / "pair.yaml"
+    cfg.write_text(PAIR)
+    a, b = tmp_path / "config", tmp_path / "python"
+    assert main(["run", str(cfg), "--out", str(a), "--color-by", "fragment"] + ([] if RENDER else ["--no-video"])) == 0
+    line = capsys.readouterr().out.strip()
+    s = tc.run_scene(pair_builder(), out=b, duration=0.2, dt=2e-4, name="pair", resolution=(W, H), threads=1,
+                     color_by="fragment", render=RENDER)
+    assert files(a) == files(b)
+    for must in ("metrics.csv", "summary.json", "breaks.csv", "config.resolved.yaml", "state_final.npz",
+                 "plots/energy.png"):
+        assert must in files(b), must
+    if RENDER:
+        assert "pair.mp4" in files(b) and "frames/frame_00005.png" in files(b)
+    with np.load(a / "state_final.npz") as za, np.load(b / "state_final.npz") as zb:
+        assert sorted(za.files) == sorted(zb.files)
+        for k in za.files:
+            assert za[k].dtype == zb[k].dtype and np.array_equal(za[k], zb[k]), k
+    for name in ("metrics.csv", "breaks.csv"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    if RENDER:
+        import imageio.v3 as iio
+
+        for k in range(6):
+            f = f"frames/frame_{k:05d}.png"
+            assert np.array_equal(iio.imread(a / f), iio.imread(b / f)), f
+    sa, sb = json.loads((a / "summary.json").read_text()), json.loads((b / "summary.json").read_text())
+    assert set(s) - set(sb) == {"out_dir"}
+    for k in set(sa) | set(sb):
+        if k not in RUN_DEPENDENT_KEYS and k != "config":
+            assert sa.get(k) == sb.get(k), k
+    assert sb["config"] == "tcement.run_scene" and s["fragments_final"] == sa["fragments_final"]
+    assert "scene: built in Python" in (b / "config.resolved.yaml").read_text()
+    # the summary line: stepping apart from the time in all; singular and plural right
+    assert line.startswith(f"pair: 6 frames, 1,000 steps, {sa['stepping']['time_s']:.1f} s stepping (")
+    assert f", {sa['wall_time_s']:.1f} s in all; " in line and line.endswith(f"outputs in {a}")
+    assert sa["stepping"]["steps"] == 1000 and 0 < sa["stepping"]["time_s"] <= sa["sim_wall_s"] <= sa["wall_time_s"]
+
+
+def test_summary_line_counts():
+    s = {"name": "x", "frames": 1, "stepping": {"steps": 5200, "time_s": 0.83, "steps_per_s": 6259.3},
+         "execution": {"mode": "serial"}, "wall_time_s": 7.62, "broken_links": 1, "fragments_final": 1, "out_dir": "o"}
+    assert summary_line(s) == ("x: 1 frame, 5,200 steps, 0.8 s stepping (6,259 steps/s, serial), 7.6 s in all; "
+                               "1 broken cement link, 1 fragment; outputs in o")
+    s.update(frames=24, broken_links=54, fragments_final=3)
+    assert "x: 24 frames," in summary_line(s) and "; 54 broken cement links, 3 fragments;" in summary_line(s)
+
+
+def tower(n=6, tilt=0.35):
+    """n cubes cemented in a column (one mesh apart: their masses' contact spheres touch) tilted by
+    ``tilt`` rad about y, its lowest corner on the ground (no friction): it tips over along +x."""
+    b = tc.SceneBuilder(gravity=(0.0, 0.0, -9.81), medium_damping=1e-4)
+    R = rotation_matrix((0.0, tilt, 0.0))
+    low = min(float((R @ p)[2]) for p in cube().positions)
+    for k in range(n):
+        b.add_atom(cube(), position=R @ np.array([0.0, 0.0, 0.04 * k]) + [0.0, 0.0, 0.0101 - low], rotation=R)
+    b.enable_collisions(tc.ViscoElasticBuffer(stiffness=5000.0, threshold=0.02, damping=0.2), radius=0.01)
+    b.add_ground(height=0.0, stiffness=2.0e4, damping=2.0)
+    b.cement(tc.Cement(stiffness=5000.0, damping=0.2, peak_ratio=1.05, break_ratio=1.3, free_ratio=1.35),
+             contact_distance=0.021)
+    return b
+
+
+def drop(height=0.3):
+    """Four cemented cubes (a 2 x 2 slab) released ``height`` m above the ground."""
+    b = tc.SceneBuilder(gravity=(0.0, 0.0, -9.81), medium_damping=1e-4)
+    for i in range(2):
+        for j in range(2):
+            b.add_atom(cube(), position=(0.04 * i, 0.04 * j, height))
+    b.enable_collisions(tc.ViscoElasticBuffer(stiffness=5000.0, threshold=0.02, damping=0.2), radius=0.01)
+    b.add_ground(height=0.0, stiffness=2.0e4, damping=2.0)
+    b.cement(tc.Cement(stiffness=5000.0, damping=0.2), contact_distance=0.021)
+    return b
+
+
+def cameras(summary):
+    return [Camera(c["position"], c["lookat"], c["up"], c["fov_deg"]) for c in summary["camera"]]
+
+
+def frames_of(folder):
+    import h5py
+
+    with h5py.File(folder / "trajectory.h5", "r") as f:
+        return f["frames/positions"][...].astype(np.float64), f["masses/hidden"][...].astype(bool)
+
+
+def in_picture(cam, pts, w, h):
+    px, py, depth = project(pts, cam, w, h)
+    return (depth > 0) & (px >= 0) & (px <= w) & (py >= 0) & (py <= h)
+
+
+def check_framing(out, s):
+    """Every visible mass of every frame projects inside the picture with that frame's recorded
+    camera, which moves smoothly; the camera of the objects as built (the rule before) loses some."""
+    xs, hidden = frames_of(out)
+    cams = cameras(s)
+    w, h = s["resolution"]
+    assert len(cams) == len(xs) == s["frames"]
+    for k, (x, cam) in enumerate(zip(xs, cams)):
+        assert in_picture(cam, x[~hidden], w, h).all(), f"frame {k}: a mass leaves the picture"
+    x0 = xs[0][~hidden]
+    built = auto_camera(x0.min(0), x0.max(0), w / h, points=x0, pad=0.01)
+    assert not all(in_picture(built, x[~hidden], w, h).all() for x in xs), "the scene does not leave its first view"
+    for k, (c0, c1) in enumerate(zip(cams, cams[1:])):
+        # no jump between frames: the camera moves no faster than a little more than the masses
+        # it keeps in view (its distance grows by up to ~3.5 times what the framed box does)
+        step = float(np.linalg.norm(xs[k + 1][~hidden] - xs[k][~hidden], axis=1).max())
+        assert abs(c1.distance - c0.distance) <= 0.03 * c0.distance + 4.0 * step, k
+        assert np.linalg.norm(c1.lookat - c0.lookat) <= 0.03 * c0.distance + 2.0 * step, k
+    assert cams[-1].distance >= cams[0].distance  # it widened
+    return xs, hidden, cams
+
+
+def test_the_camera_keeps_a_tipping_tower_in_the_picture(tmp_path):
+    out = tmp_path / "tower"
+    s = tc.run_scene(tower(), out=out, duration=0.8, fps=25, trajectory=True, render=False, resolution=(W, H),
+                     plots=False)
+    assert s["fragments_final"] == 1 and s["main_height_m"] < 0.05  # it lies on the ground, whole
+    check_framing(out, s)
+
+
+def test_the_camera_keeps_a_drop_and_the_ground_under_it_in_the_picture_and_slow_motion(tmp_path):
+    """A slab of cubes dropped 30 cm: in the picture from the release to the landing and the
+    bounce, with the ground around where it lands. Sampled at 50 fps, played at 10: five times slower, the MP4
+    lasting frames / 10 s. run_scene of a finalized Simulation leaves it open."""
+    b = drop()
+    sim = b.finalize(dt=0.5 * b.max_stable_dt(), threads=1)
+    out = tmp_path / "drop"
+    s = tc.run_scene(sim, out=out, duration=0.4, fps=50, playback_fps=10, trajectory=True, frames=False,
+                     resolution=(W, H), plots=False, render=RENDER)
+    assert s["slow_motion"] == 5.0 and s["playback_fps"] == 10.0 and s["frames"] > 20
+    xs, hidden, cams = check_framing(out, s)
+    # the ground around the slab where it lands is in that frame's picture too
+    k = int(np.argmin([x[~hidden][:, 2].min() for x in xs]))
+    land = xs[k][~hidden]
+    assert land[:, 2].min() < 0.03 and k < len(xs) - 1  # at the ground (frames may miss the touch; it bounces)
+    size = float(np.linalg.norm(xs[0][~hidden].max(0) - xs[0][~hidden].min(0)))
+    m = GROUND_MARGIN * size * 0.99
+    lo, hi = land.min(0), land.max(0)
+    patch = np.array([[x, y, 0.0] for x in (lo[0] - m, hi[0] + m) for y in (lo[1] - m, hi[1] + m)])
+    assert in_picture(cams[k], patch, W, H).all()
+    if RENDER:
+        import imageio.v2 as iio2
+
+        r = iio2.get_reader(out / "scene.mp4")
+        n, fps = sum(1 for _ in r), r.get_meta_data()["fps"]
+        r.close()
+        assert n == s["frames"] and fps == pytest.approx(10.0)
+        assert n / fps == pytest.approx(s["frames"] / s["playback_fps"])
+    # the Simulation stays open; its visible masses leave out the ground's, 1 m under its plane
+    x = sim.positions()
+    vis = sim.positions(visible_only=True)
+    assert len(x) == b.mass_count and len(vis) == b.mass_count - 1 == len(sim.visible_masses())
+    assert x[:, 2].min() == pytest.approx(-1.0) and vis[:, 2].min() > 0.0
+    assert np.array_equal(vis, x[sim.visible_masses()])
+    assert np.allclose(sim.velocities(visible_only=True), sim.velocities()[sim.visible_masses()])
+    sim.close()
+
+
+def test_run_scene_refuses_bad_arguments(tmp_path):
+    b = pair_builder()
+    for kw, start in ((dict(fps=-1), "tcement.run_scene: fps=-1: "), (dict(color_by="mass"), "tcement.run_scene: "
+                      "color_by='mass': "), (dict(resolution=(8, 8)), "tcement.run_scene: resolution=(8, 8): width")):
+        with pytest.raises(ConfigError) as e:
+            tc.run_scene(b, out=tmp_path / "x", **kw)
+        assert str(e.value).startswith(start), str(e.value)
+    with pytest.raises(TypeError, match="SceneBuilder"):
+        tc.run_scene("pair.yaml", out=tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+    (tmp_path / "y").mkdir()
+    (tmp_path / "y" / "summary.json").write_text("{}")
+    with pytest.raises(tc.run.OutputExists):
+        tc.run_scene(b, out=tmp_path / "y", duration=0.0, dt=2e-4)
