@@ -277,12 +277,12 @@ def test_bad_inputs_are_one_line_exit_2_and_write_nothing(run_dir, tmp_path):
         assert needle in line, (spec, line)
         assert not (tmp_path / "f.xyz").exists()
     # unknown format (argparse) and the library function
-    line = one_line_error(*cli("export", run_dir, "--to", "obj"))
-    assert "invalid choice" in line and "usd" in line
+    line = one_line_error(*cli("export", run_dir, "--to", "stl"))
+    assert "invalid choice" in line and "usd" in line and "obj" in line
     from tcement.export import ExportError, export
 
     with pytest.raises(ExportError, match="unknown format"):
-        export(run_dir, "obj")
+        export(run_dir, "stl")
     # an existing output is kept without --force, replaced with it
     dest = tmp_path / "keep.xyz"
     dest.write_text("mine")

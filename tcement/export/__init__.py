@@ -2,7 +2,9 @@
 
 * :func:`export_usd`: a USD stage for Blender, Houdini, usdview (needs ``usd-core``);
 * :func:`export_vtk`: ``.vtp`` per frame and a ``.pvd`` series for ParaView (needs ``vtk``);
-* :func:`export_xyz`: extended XYZ for OVITO and ASE (no extra package).
+* :func:`export_xyz`: extended XYZ for OVITO and ASE (no extra package);
+* :func:`export_obj`: one frame's fragments as a Wavefront OBJ + MTL for Blender, MeshLab,
+  trimesh (no extra package; ``frame`` = a time in s, default the last frame).
 
 Each takes the run folder, ``out`` (default ``RUN_DIR/export/<name>.usd``, ``<name>_vtk/``,
 ``<name>.xyz``), ``frames`` (``"A:B:S"``, a slice, or None for every frame) and ``force``
@@ -20,22 +22,31 @@ from .errors import ExportError, require
 from .files import check_free, destination, discard, publish, temporary
 from .source import Trajectory, open_trajectory, parse_frames
 
-__all__ = ["export", "export_usd", "export_vtk", "export_xyz", "ExportError", "FORMATS", "open_trajectory",
-           "parse_frames", "Trajectory"]
+__all__ = ["export", "export_usd", "export_vtk", "export_xyz", "export_obj", "ExportError", "FORMATS",
+           "open_trajectory", "parse_frames", "Trajectory"]
 
-FORMATS = ("usd", "vtk", "xyz")
+FORMATS = ("usd", "vtk", "xyz", "obj")
 
 
-def export(run_dir, to: str, out=None, frames=None, force: bool = False, points: bool = False) -> Path:
-    """Export the trajectory of ``run_dir`` to format ``to`` ("usd", "vtk" or "xyz"); see the
-    module docstring for the other arguments. points: USD only, masses as Points (not Meshes)."""
+def export(run_dir, to: str, out=None, frames=None, force: bool = False, points: bool = False,
+           frame: float | None = None) -> Path:
+    """Export the trajectory of ``run_dir`` to format ``to`` ("usd", "vtk", "xyz" or "obj"); see the
+    module docstring for the other arguments. points: USD only, masses as Points (not Meshes).
+    frame: obj only, the time (s since the release) of the frame written (the nearest one;
+    default the last)."""
     if to not in FORMATS:
         raise ExportError(f"--to {to!r}: unknown format; choose one of {', '.join(FORMATS)}")
     if points and to != "usd":
         raise ExportError("--points is an option of --to usd only")
+    if to == "obj" and frames is not None:
+        raise ExportError("--to obj writes one frame: choose it with --frame T (s after the release), not --frames")
+    if to != "obj" and frame is not None:
+        raise ExportError(f"--frame T is an option of --to obj (one frame); --to {to} takes --frames A:B:S")
     if to in ("usd", "vtk"):
         require(to)  # before anything is opened or written
     with open_trajectory(run_dir) as traj:
+        if to == "obj":
+            return _export_obj(traj, run_dir, out, frame, force)
         idx = parse_frames(frames, traj.n_frames)
         run_dir = Path(run_dir)
         base = run_dir if run_dir.is_dir() else run_dir.parent
@@ -62,6 +73,37 @@ def export(run_dir, to: str, out=None, frames=None, force: bool = False, points:
             discard(tmp)
             raise
     return dest
+
+
+def _export_obj(traj, run_dir, out, frame, force: bool) -> Path:
+    """The OBJ and its MTL (beside it, same stem), both written under temporary names first."""
+    from .obj import write_obj
+
+    k = traj.n_frames - 1 if frame is None else traj.frame_at(frame)
+    run_dir = Path(run_dir)
+    base = run_dir if run_dir.is_dir() else run_dir.parent
+    dest = Path(out) if out is not None else base / "export" / f"{traj.name}_{k:05d}.obj"
+    if dest.suffix.lower() != ".obj":
+        raise ExportError(f"--out {dest}: an OBJ file ends in .obj (its materials go beside it in .mtl)")
+    mtl = dest.with_suffix(".mtl")
+    check_free(dest, force, folder=False)
+    check_free(mtl, force, folder=False)
+    tmp, tmp_mtl = temporary(dest), temporary(mtl)
+    try:
+        write_obj(traj, k, tmp, tmp_mtl, names=(dest.name, mtl.name))
+        publish(tmp_mtl, mtl)
+        publish(tmp, dest)
+    except BaseException:
+        discard(tmp)
+        discard(tmp_mtl)
+        raise
+    return dest
+
+
+def export_obj(run_dir, out=None, frame: float | None = None, force: bool = False) -> Path:
+    """OBJ + MTL of the fragments at time ``frame`` (s; default the last frame; see
+    :mod:`tcement.export.obj`)."""
+    return export(run_dir, "obj", out=out, frame=frame, force=force)
 
 
 def export_usd(run_dir, out=None, frames=None, force: bool = False, points: bool = False) -> Path:

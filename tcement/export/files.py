@@ -11,7 +11,7 @@ from .errors import ExportError
 
 #: The default output of each format inside ``RUN_DIR/export/`` (``{name}``: the run's name); vtk
 #: is a folder holding the .pvd collection and one .vtp per frame.
-DEFAULT_NAMES = {"usd": "{name}.usd", "vtk": "{name}_vtk", "xyz": "{name}.xyz"}
+DEFAULT_NAMES = {"usd": "{name}.usd", "vtk": "{name}_vtk", "xyz": "{name}.xyz"}  # obj: {name}_<frame>.obj
 
 
 def destination(run_dir, fmt: str, name: str, out=None) -> Path:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -98,6 +99,27 @@ class Trajectory:
         """(N,) fragment id of each mass from the (A,) fragment of each atom (-1: support)."""
         col = np.searchsorted(self.atom_ids, self.atom)
         return np.asarray(frag_of_atom)[col]
+
+    def fragment_colors(self, frag_of_atom: np.ndarray) -> np.ndarray:
+        """(A, 3) colour of each atom: its fragment's lowest atom id in the palette (as the
+        renderer's fragment colours); supports grey."""
+        from ..render.colors import FIXED_COLOR, PALETTE
+
+        frag_of_atom = np.asarray(frag_of_atom)
+        out = np.tile(FIXED_COLOR, (len(frag_of_atom), 1))
+        for f in np.unique(frag_of_atom[frag_of_atom >= 0]):
+            sel = frag_of_atom == f
+            out[sel] = PALETTE[int(self.atom_ids[sel].min()) % len(PALETTE)]
+        return out
+
+    def frame_at(self, t: float) -> int:
+        """The frame whose time (s since the release) is nearest to ``t`` (the earlier of two);
+        ExportError for a time outside the trajectory."""
+        lo, hi = float(self.time[0]), float(self.time[-1])
+        step = float(np.median(np.diff(self.time))) if self.n_frames > 1 else 0.0
+        if not (isinstance(t, (int, float)) and math.isfinite(t)) or t < lo - 0.5 * step or t > hi + 0.5 * step:
+            raise ExportError(f"--frame {t!r}: the trajectory holds {lo:.3g} to {hi:.3g} s (frames 0..{self.n_frames - 1})")
+        return int(np.argmin(np.abs(self.time - float(t))))
 
     def intact_at(self, step: int) -> np.ndarray:
         """(L,) True for the links not broken by ``step``."""

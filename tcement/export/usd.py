@@ -26,17 +26,6 @@ from ..links import CEMENT
 from .errors import require
 
 
-def _fragment_colors(traj, frag_of_atom: np.ndarray) -> np.ndarray:
-    """(A, 3) colour of each atom: its fragment's lowest atom id in the palette; supports grey."""
-    from ..render.colors import FIXED_COLOR, PALETTE
-
-    out = np.tile(FIXED_COLOR, (len(frag_of_atom), 1))
-    for f in np.unique(frag_of_atom[frag_of_atom >= 0]):
-        sel = frag_of_atom == f
-        out[sel] = PALETTE[int(traj.atom_ids[sel].min()) % len(PALETTE)]
-    return out
-
-
 def _break_frame(traj, frames: np.ndarray) -> np.ndarray:
     """(L,) the first exported frame at which each link is broken (-1: intact at every one)."""
     out = np.full(len(traj.break_step), -1, np.int64)
@@ -165,7 +154,7 @@ def write_usd(traj, frames, path, points: bool = False) -> None:
         lo = np.minimum(lo, vis.min(axis=0))
         hi = np.maximum(hi, vis.max(axis=0))
         frag = fr["fragment"]
-        colors = _fragment_colors(traj, frag)
+        colors = traj.fragment_colors(frag)
         for m, ms, c, p_at, e_at, col_pv, frag_pv in meshes:
             xm = x[ms]
             p_at.Set(vec3(xm), t)
