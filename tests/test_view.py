@@ -23,7 +23,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "column_breaks_in_three.yaml"
 W, H = 480, 270
-PANEL_RIGHT = 8 + 390 + 4  # pixels right of the panel (tcement.view.window: PANEL_MARGIN + PANEL_WIDTH)
 #: the column, small and short; the same physics as the config (duration does not change the steps)
 SETS = ["--set", f"output.resolution=[{W},{H}]", "--set", "simulation.duration=0.6"]
 
@@ -299,10 +298,12 @@ def test_keys_pause_one_frame_time_scale_style_and_a_png_of_that_frame(xdisplay,
 
     info = read_video_info(tmp_path / rec.group(1))
     assert (info["width"], info["height"]) == (W, H) and info["frames"] == int(rec.group(2)) > 5
-    from tcement.view.window import panel_height
-
-    moved = np.abs(read_png(tmp_path / turned.group(1)) - read_png(run_frames / f"frame_{frame:05d}.png")).max(axis=2)
-    moved[:panel_height(12) + 8, :PANEL_RIGHT] = 0  # what the panel covers
+    offscreen = read_png(run_frames / f"frame_{frame:05d}.png")
+    moved = np.abs(read_png(tmp_path / turned.group(1)) - offscreen).max(axis=2)
+    # what the panel covers: where the unturned screenshot differs from the run's frame (the run's
+    # camera rule frames the column near the middle, partly under the panel's lines)
+    (x0, x1, y0, y1), _ = panel_box(read_png(tmp_path / saved.group(1)), offscreen)
+    moved[y0:y1 + 1, x0:x1 + 1] = 0
     # (the drag turns the view by a few degrees here: xdotool's motions come in few GGUI frames)
     assert (moved > 60).sum() > 100 and (moved > 15).sum() > 3000, ((moved > 60).sum(), (moved > 15).sum())
     first, second = tmp_path / saved.group(1), tmp_path / later.group(1)

@@ -79,9 +79,16 @@ def view_config(cfg, *, until: float | None = None, screenshot=None, size=None, 
     sim = build_scene(cfg, arch=arch)
     try:
         spf, frame_dt, nframes = frame_schedule(cfg)
+        from ..render.framing import scene_framing
+        from ..run.rendering import playback_fps
+
+        def framing():  # the run's camera rule, for the window's size
+            return scene_framing(sim, pic["width"], pic["height"], pic["camera"], playback_fps(cfg.output),
+                                 fps=cfg.output.fps)
+
         live = LiveView(sim, pic, steps_per_frame=spf, end_frame=nframes, scale=scale,
                         title=f"tcement view {cfg.name}", save_dir=Path("renders") / cfg.name / "view", name=cfg.name,
-                        log=log)
+                        log=log, framing=framing)
         return live.run(until_frame=None if until is None else frames_until(until, frame_dt), screenshot=screenshot)
     finally:
         sim.close()

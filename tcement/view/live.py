@@ -25,10 +25,13 @@ class LiveView:
     """A live view of ``sim``: see the module docstring. ``picture``, ``title``, ``save_dir``,
     ``name``, ``log``: :class:`ViewerWindow`'s. ``steps_per_frame``: steps between two frames of
     the run; ``end_frame``: the run's last frame (None: no end); ``scale``: the time scale at the
-    start (simulated seconds per wall second)."""
+    start (simulated seconds per wall second); ``framing``: a function making the run's camera rule
+    (:class:`tcement.render.framing.Framing`) for the window, which then takes the run's camera at
+    every frame of the run (as the run's pictures do) until the mouse moves the camera; R starts it
+    again (None: the drawing's camera, moved only by the mouse)."""
 
     def __init__(self, sim, picture: dict, *, steps_per_frame: int, end_frame: int | None = None, scale: float = 1.0,
-                 title: str = "tcement view", save_dir=None, name: str = "view", log=None):
+                 title: str = "tcement view", save_dir=None, name: str = "view", log=None, framing=None):
         self.sim = sim
         self.spf = int(steps_per_frame)
         if self.spf < 1:
@@ -43,6 +46,8 @@ class LiveView:
         self.past_end = False  # SPACE at the end goes on past it
         self.state_text = "running"
         self._counts = (None, 0, 0)  # (steps, fragments, broken links) last measured
+        self._make_framing = framing
+        self._follow()
 
     # ------------------------------------------------------------------ where it is
     @property
@@ -89,6 +94,7 @@ class LiveView:
 
     def restart(self) -> None:
         self.sim.set_state(self.start_state)
+        self._follow()
         self.past_end = False
         self.pacer.reset()
         self._counts = (None, 0, 0)
@@ -118,6 +124,24 @@ class LiveView:
         elif key == "-":
             self.win.say(f"time scale {scale_text(self.pacer.slower())}")
 
+    # ------------------------------------------------------------------ the run's camera
+    def _follow(self) -> None:
+        """Follow the run's camera rule from this frame on (a new rule, as at a run's start)."""
+        self.framing = self._make_framing() if self._make_framing is not None else None
+        self._camera_set = None
+        self._at_frame()
+
+    def _at_frame(self) -> None:
+        """At a frame of the run: the rule's camera for it, unless the mouse has moved the camera."""
+        if self.framing is None:
+            return
+        if self._camera_set is not None and self.win.camera is not self._camera_set:
+            self.framing = None  # the user's camera from now on
+            return
+        cam = self.framing.update(self.sim.positions(), self.sim.velocities())
+        self.win.set_camera(cam)
+        self._camera_set = cam
+
     # ------------------------------------------------------------------ stepping
     def _end_step(self):
         return None if self.end_frame is None or self.past_end else self.end_frame * self.spf
@@ -132,7 +156,13 @@ class LiveView:
             return 0.0
         t0 = time.perf_counter()
         try:
-            self.sim.step(n)
+            while n > 0:  # to each frame of the run in turn: the camera rule sees every frame
+                k = self.steps_since_start
+                m = min(n, self.spf - k % self.spf)
+                self.sim.step(m)
+                n -= m
+                if (k + m) % self.spf == 0:
+                    self._at_frame()
         except SimulationBlowUp as e:
             self.paused = True
             self.state_text = "stopped"
@@ -207,8 +237,13 @@ def view(sim, *, width: int = 1280, height: int = 720, style: str = "lines", cam
     frame_dt = spf * sim.dt
     end = None if duration is None else frames_until(duration, frame_dt)
     pic = {"width": width, "height": height, "style": style, "camera": camera, "color_by": color_by, **picture}
+    from ..render.framing import scene_framing
+
+    def framing():
+        return scene_framing(sim, width, height, camera, fps, fps=fps)
+
     live = LiveView(sim, pic, steps_per_frame=spf, end_frame=end, scale=scale, title=title, save_dir=save_dir,
-                    name=name, log=log)
+                    name=name, log=log, framing=framing)
     return live.run(until_frame=None if until is None else frames_until(until, frame_dt), screenshot=screenshot)
 
 
