@@ -3,6 +3,8 @@ broken links not drawn, cement coloured by zone, rendering leaves the physics al
 
 Skipped only where :func:`tcement.render.rendering_available` says there is no Vulkan."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import taichi as ti
@@ -16,6 +18,7 @@ from tcement.render import renderer as R
 OK, WHY = rendering_available()
 needs_vulkan = pytest.mark.skipif(not OK, reason=WHY)
 
+ROOT = Path(__file__).resolve().parents[1]
 WHITE = (1.0, 1.0, 1.0)
 W, H = 320, 240
 
@@ -409,5 +412,33 @@ def test_a_hidden_ceiling_is_drawn_as_a_faint_slab():
         assert pix.min() > 150  # faint: pale, not dark
         with Renderer(sim, W, H, camera=r.camera, background=WHITE, show_ground=False, show_ceiling=False) as r2:
             assert not non_background(r2.render(sim))[int(py[0]), int(px[0])]
+    finally:
+        sim.close()
+
+
+@needs_vulkan
+def test_a_moving_camera_draws_the_same_picture_for_the_same_scene_and_camera():
+    """The medium column (atom surfaces, the ceiling slab, cement lines, spheres, the 2D ground) seen
+    by 12 cameras in turn, six times over: each camera gives the same picture every time. With
+    ti.ui's own draw calls (a new, partly uninitialised buffer each call) a mesh went missing in
+    some of these frames and not in others."""
+    from tcement.config import load_config
+    from tcement.scenes import build_scene
+
+    cfg = load_config(ROOT / "configs" / "column_breaks_in_three.yaml")
+    sim = build_scene(cfg)
+    try:
+        with Renderer(sim, 240, 135, style="solid", movable_camera=True) as r:
+            c0 = r.camera
+            cams = [Camera(c0.lookat + (1.0 + 0.04 * k) * (c0.position - c0.lookat), c0.lookat + [0.004 * k, 0, 0],
+                           c0.up, c0.fov) for k in range(12)]
+            first = []
+            for c in cams:
+                r.drawing.set_camera(c)
+                first.append(r.render(sim))
+            for rep in range(5):
+                for k, c in enumerate(cams):
+                    r.drawing.set_camera(c)
+                    assert np.array_equal(r.render(sim), first[k]), (rep, k)
     finally:
         sim.close()

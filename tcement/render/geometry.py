@@ -190,13 +190,6 @@ def _clip_polygon(poly: np.ndarray, depth: np.ndarray, near: float):
     return np.array(out) if len(out) >= 3 else None
 
 
-def max_ground_quads(cells: int = GROUND_CELLS) -> int:
-    """Most tiles :func:`ground_quads` makes for ``cells``: its tile size is rounded down to 1, 2
-    or 5 times a power of ten (at most 2.5 times smaller), so at most 2 * ceil(1.25 cells) a side."""
-    side = 2 * int(np.ceil(1.25 * cells))
-    return side * side
-
-
 def ground_screen_triangles(camera, width: int, height: int, center_xy, half: float, ground_z: float,
                             light_dir=(0.35, -0.45, 0.82), cells: int = GROUND_CELLS,
                             background=(C.BACKGROUND_BOTTOM, C.BACKGROUND_TOP), step: float | None = None):
