@@ -185,7 +185,7 @@ def cmd_run(ns) -> int:
 
 def _count(n: int, what: str) -> str:
     """``1 fragment``, ``3 fragments``."""
-    return f"{n:,} {what}" + ("" if n == 1 else "s")
+    return f"{n} {what}" + ("" if n == 1 else "s")
 
 
 def summary_line(summary: dict) -> str:

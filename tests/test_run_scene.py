@@ -86,15 +86,16 @@ def test_run_scene_writes_what_tcement_run_writes(tmp_path, capsys):
     assert sb["config"] == "tcement.run_scene" and s["fragments_final"] == sa["fragments_final"]
     assert "scene: built in Python" in (b / "config.resolved.yaml").read_text()
     # the summary line: stepping apart from the time in all; singular and plural right
-    assert line.startswith(f"pair: 6 frames, 1,000 steps, {sa['stepping']['time_s']:.1f} s stepping (")
+    assert line.startswith(f"pair: 6 frames, 1000 steps, {sa['stepping']['time_s']:.1f} s stepping (")
     assert f", {sa['wall_time_s']:.1f} s in all; " in line and line.endswith(f"outputs in {a}")
     assert sa["stepping"]["steps"] == 1000 and 0 < sa["stepping"]["time_s"] <= sa["sim_wall_s"] <= sa["wall_time_s"]
+    assert sa["stepping"]["steps_per_s"] == pytest.approx(1000 / sa["stepping"]["time_s"])  # the rate: stepping only
 
 
 def test_summary_line_counts():
     s = {"name": "x", "frames": 1, "stepping": {"steps": 5200, "time_s": 0.83, "steps_per_s": 6259.3},
          "execution": {"mode": "serial"}, "wall_time_s": 7.62, "broken_links": 1, "fragments_final": 1, "out_dir": "o"}
-    assert summary_line(s) == ("x: 1 frame, 5,200 steps, 0.8 s stepping (6,259 steps/s, serial), 7.6 s in all; "
+    assert summary_line(s) == ("x: 1 frame, 5200 steps, 0.8 s stepping (6,259 steps/s, serial), 7.6 s in all; "
                                "1 broken cement link, 1 fragment; outputs in o")
     s.update(frames=24, broken_links=54, fragments_final=3)
     assert "x: 24 frames," in summary_line(s) and "; 54 broken cement links, 3 fragments;" in summary_line(s)
@@ -225,3 +226,40 @@ def test_run_scene_refuses_bad_arguments(tmp_path):
     (tmp_path / "y" / "summary.json").write_text("{}")
     with pytest.raises(tc.run.OutputExists):
         tc.run_scene(b, out=tmp_path / "y", duration=0.0, dt=2e-4)
+
+
+PENDULUM = """name: hit
+scene:
+  columns:
+    - atom: {type: cube, mesh: 0.02, mass: 0.01, stiffness: 2000, damping: 0.5}
+      count: 3
+      position: [0.0, 0.0, 0.02]
+      ceiling: true
+cement: {stiffness: 3000, damping: 0.2, contact_distance: 0.021}
+environment:
+  pendulum: {pivot: [-0.05, 0.0, 0.45], length: 0.3, bob_mass: 1.0, bob_radius: 0.02, angle: 30, direction: x}
+  foundations: {groups: [column0.atom0], anchor: bottom}
+simulation: {dt: 2.0e-4, duration: 0.1, threads: 1}
+"""
+
+
+def test_the_scene_facts_of_a_builder_are_those_a_config_records(tmp_path):
+    """The measures' scene facts read from a builder (run_scene's) equal those the config's scene
+    generator records for the same scene: the pendulum (pivot, bob, its release point bit for bit,
+    its radius), the foundations, the ceiling, the ground, the contact radius, the atoms."""
+    from tcement.config import load_config
+    from tcement.run.scene import scene_info
+    from tcement.scenes import build_scene
+
+    p = tmp_path / "hit.yaml"
+    p.write_text(PENDULUM)
+    sim = build_scene(load_config(p))
+    try:
+        want, got = sim.scene, scene_info(sim.builder, sim)
+        assert want.bob is not None and len(want.foundation_masses) and want.ceiling_atoms
+        for f in ("pivot", "bob", "bob_release", "bob_radius", "foundation_masses", "foundation_atoms",
+                  "ceiling_atoms", "contact_radius", "ground_height", "release_time", "cement_links", "stability_dt"):
+            assert np.array_equal(np.asarray(getattr(want, f)), np.asarray(getattr(got, f))), f
+        assert sorted(want.groups["all"]) == sorted(got.groups["all"])
+    finally:
+        sim.close()

@@ -86,7 +86,8 @@ def settings(**kw):
 
 def scene_info(builder, sim):
     """The :class:`tcement.scenes.SceneInfo` of a scene built in Python: the pendulum (pivot, bob,
-    the bob's release point = where it is now, its contact radius), the foundations (the masses
+    the bob's release point: the builder's before the first step, else where it is now; its contact
+    radius), the foundations (the masses
     and atoms ``builder.fasten`` fastened), the hidden supports (a ceiling), the ground height,
     the contact radius, the atom mesh (median atom link length), the release time (now)."""
     from .. import links as L
@@ -107,7 +108,9 @@ def scene_info(builder, sim):
     if getattr(builder, "pendulum", None) is not None:
         pivot, bob = (int(i) for i in builder.pendulum)
         info.pivot, info.bob = pivot, bob
-        info.bob_release = x[bob].copy()
+        # where the bob starts: the builder's position (float64, as a config's scene records it)
+        # before any step, else where it is now
+        info.bob_release = (np.asarray(builder.positions(), dtype=np.float64)[bob] if sim.steps == 0 else x[bob]).copy()
         info.bob_radius = float(builder.radii(info.contact_radius)[bob]) if c is not None else 0.0
     fastened = [np.asarray(ids, dtype=np.int64).reshape(-1) for ids, *_ in getattr(builder, "fastened", [])]
     if fastened:
