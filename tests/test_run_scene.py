@@ -263,3 +263,29 @@ def test_the_scene_facts_of_a_builder_are_those_a_config_records(tmp_path):
         assert sorted(want.groups["all"]) == sorted(got.groups["all"])
     finally:
         sim.close()
+
+
+def test_colour_modes_in_configs_and_on_the_command_line(tmp_path, capsys):
+    """output.color_by reaches the renderer's arguments (default: fragment colours in the solid
+    style, atom colours in lines); --color-by is written into the run's config; a wrong mode is one
+    line naming the key, with a "did you mean"."""
+    import yaml
+
+    from tcement.config import load_config
+    from tcement.run.rendering import picture_of
+
+    cfg = tmp_path / "pair.yaml"
+    cfg.write_text(PAIR)
+    assert picture_of(load_config(cfg))["color_by"] == "atom"
+    assert picture_of(load_config(cfg, ["output.style=solid"]))["color_by"] == "fragment"
+    for mode in ("atom", "cement_zone", "speed", "stretch"):
+        assert picture_of(load_config(cfg, ["output.style=solid", f"output.color_by={mode}"]))["color_by"] == mode
+    with pytest.raises(ConfigError, match=r"color_by.*did you mean 'fragment'"):
+        load_config(cfg, ["output.color_by=fragments"])
+    out = tmp_path / "run"
+    assert main(["run", str(cfg), "--out", str(out), "--no-video", "--quiet", "--color-by", "speed",
+                 "--set", "simulation.duration=0.0"]) == 0
+    assert yaml.safe_load((out / "config.resolved.yaml").read_text())["output"]["color_by"] == "speed"
+    capsys.readouterr()
+    assert main(["run", str(cfg), "--out", str(tmp_path / "bad"), "--color-by", "mass"]) == 2
+    assert "--color-by" in capsys.readouterr().err and not (tmp_path / "bad").exists()

@@ -73,7 +73,9 @@ def _allowed(loc, err) -> str:
 
 
 def _literal_values(loc) -> tuple | None:
-    """The values of the field at ``loc`` when its type is one ``Literal[...]`` (else None)."""
+    """The values of the field at ``loc`` when its type is one ``Literal[...]``, or one that may
+    also be None (``Optional[Literal[...]]``, None meaning a default) (else None)."""
+    import types
     import typing
 
     key = tuple(loc)
@@ -81,6 +83,9 @@ def _literal_values(loc) -> tuple | None:
     if cls is None or not isinstance(key[-1], str) or key[-1] not in cls.model_fields:
         return None
     ann = cls.model_fields[key[-1]].annotation
+    if typing.get_origin(ann) in (typing.Union, types.UnionType):
+        rest = [a for a in typing.get_args(ann) if a is not type(None)]
+        ann = rest[0] if len(rest) == 1 else ann
     if typing.get_origin(ann) is typing.Literal:
         return typing.get_args(ann)
     return None
