@@ -57,9 +57,10 @@ openssl:
 
 # Renders the paper's medium-cement column (fig. 7) to renders/column_breaks_in_three/:
 # frames/, column_breaks_in_three.mp4, metrics.csv, summary.json, breaks.csv, plots/. --force:
-# the demo re-renders its own folder on every call.
+# the demo re-renders its own folder on every call. Sampled at 100 fps and played at 25: the
+# 0.9 s of the fracture last 3.6 s of video (4 times slower).
 demo: $(STAMP) vulkan
-	$(VENV)/bin/tcement run configs/column_breaks_in_three.yaml --force
+	$(VENV)/bin/tcement run configs/column_breaks_in_three.yaml --force --set output.fps=100 --set output.playback_fps=25
 
 test: $(STAMP) vulkan display openssl
 	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -n 2 --dist loadfile
