@@ -40,5 +40,5 @@ simulation:
 output:
   fps: 25
   resolution: [960, 540]
-  camera: {position: [0.6, -0.8, 0.45], lookat: [0.0, 0.0, 0.34], fov: 45}
+  camera: {direction: [0.6, -0.8, 0.11], fov: 45}   # framed automatically from this side
   style: lines
