@@ -10,7 +10,9 @@ normals; exact, however many points, and it only grows):
 
 * the visible masses of every frame up to now, each with the radius it is drawn with; the
   pendulum bob's whole swing and its pivot; the ceiling slab; a patch of the ground around the
-  masses that reach it (:data:`GROUND_MARGIN` of the first frame's size on each side);
+  masses that reach it (:data:`GROUND_MARGIN` of the first frame's size on each side; not around
+  those resting on it since the first frame, such as a wall's bottom row, which show the ground
+  they stand on themselves);
 * where each moving mass will be :data:`AHEAD_S` seconds of video later (:meth:`Framing.ahead`:
   a ballistic flight under gravity, stopped at the ground, at most :data:`AHEAD_MAX` times the
   first frame's size away), so the camera starts widening before a falling or flying piece gets
@@ -123,6 +125,7 @@ class Framing:
         self.zlo = self.zhi = None  # and its depth range along the view axis
         self.position = None
         self.size0 = self.margin = 0.0
+        self.resting = None  # (visible,) bool: on the ground at every frame so far (no patch around them)
         self.camera: Camera | None = self.fixed
         self.frames = 0
 
@@ -154,12 +157,15 @@ class Framing:
 
     def need(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """What this frame must show: points (k, 3) m and their pads (k,): the visible masses and
-        the corners of the patch of ground around those that reach it."""
+        the corners of the patch of ground around those that reach it (but those resting on it
+        since the first frame)."""
         p = x[self.visible]
         pts, pads = [p], [self.pad]
         if self.ground is not None and self.margin > 0:
             gh, gr = self.ground
-            near = p[:, 2] - gh <= gr + 2.0 * self.pad
+            on = p[:, 2] - gh <= gr + 2.0 * self.pad
+            self.resting = on if self.resting is None else self.resting & on
+            near = on & ~self.resting
             if near.any():
                 q = p[near]
                 x0, x1 = q[:, 0].min() - self.margin, q[:, 0].max() + self.margin
@@ -258,7 +264,7 @@ class Framing:
             self.size0 = float(np.linalg.norm(hi - lo))
             self.margin = GROUND_MARGIN * self.size0
             if self.direction is None:  # from what the first frame shows
-                pts = np.concatenate([self.need(x)[0], self.extras])
+                pts = np.concatenate([x[self.visible], self.extras])
                 self.direction = default_direction(pts.min(0), pts.max(0))
             self._set_axes()
             self._grow(self.extras, 0.0)
@@ -295,7 +301,8 @@ class Framing:
             return None
         return {"h": self.h.tolist(), "zlo": self.zlo, "zhi": self.zhi, "position": self.position.tolist(),
                 "direction": self.direction.tolist(), "margin": self.margin, "size0": self.size0,
-                "frames": self.frames}
+                "frames": self.frames,
+                "resting": None if self.resting is None else np.nonzero(self.resting)[0].tolist()}
 
     def set_state(self, state: dict | None) -> None:
         if state is None:
@@ -307,6 +314,9 @@ class Framing:
         self.position = np.asarray(state["position"], np.float64)
         self.margin, self.size0 = float(state["margin"]), float(state["size0"])
         self.frames = int(state["frames"])
+        if state.get("resting") is not None:
+            self.resting = np.zeros(int(self.visible.sum()), dtype=bool)
+            self.resting[np.asarray(state["resting"], dtype=np.int64)] = True
         self.camera = self._camera(self.position)
 
 
