@@ -289,3 +289,21 @@ def test_colour_modes_in_configs_and_on_the_command_line(tmp_path, capsys):
     capsys.readouterr()
     assert main(["run", str(cfg), "--out", str(tmp_path / "bad"), "--color-by", "mass"]) == 2
     assert "--color-by" in capsys.readouterr().err and not (tmp_path / "bad").exists()
+
+
+def test_a_fixed_camera_wins_and_a_given_direction_is_kept(tmp_path):
+    """output.camera with a position (or a Camera) is the camera of every frame; with only a
+    direction, every frame looks along it (the rule moves the camera's distance and centre only)."""
+    fixed = {"position": [0.5, -0.6, 0.3], "lookat": [0.0, 0.0, 0.05], "up": [0.0, 0.0, 1.0], "fov": 40.0}
+    for k, cam in enumerate((fixed, Camera(fixed["position"], fixed["lookat"], fixed["up"], fixed["fov"]))):
+        s = tc.run_scene(drop(0.1), out=tmp_path / f"fixed{k}", duration=0.2, fps=25, render=False, plots=False,
+                         resolution=(W, H), camera=cam)
+        want = {"position": fixed["position"], "lookat": fixed["lookat"], "up": fixed["up"], "fov_deg": 40.0}
+        assert len(s["camera"]) == s["frames"] > 5 and all(c == want for c in s["camera"]), s["camera"][-1]
+    d = np.array([1.0, -0.5, 0.4])
+    s = tc.run_scene(drop(0.1), out=tmp_path / "direction", duration=0.2, fps=25, render=False, plots=False,
+                     resolution=(W, H), camera={"direction": d.tolist(), "fov": 30})
+    for c in s["camera"]:
+        view = np.subtract(c["position"], c["lookat"])
+        assert np.allclose(view / np.linalg.norm(view), d / np.linalg.norm(d)) and c["fov_deg"] == 30.0
+    assert len({tuple(c["position"]) for c in s["camera"]}) > 1  # it moved with the drop
