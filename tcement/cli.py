@@ -198,7 +198,18 @@ def summary_line(summary: dict) -> str:
     return (f"{summary['name']}: {_count(summary['frames'], 'frame')}, {_count(steps, 'step')}, "
             f"{float(st.get('time_s', 0.0)):.1f} s stepping ({(rate or 0):,.0f} steps/s, {mode}), "
             f"{summary['wall_time_s']:.1f} s in all; {_count(summary['broken_links'], 'broken cement link')}, "
-            f"{_count(summary['fragments_final'], 'fragment')}; outputs in {summary['out_dir']}")
+            f"{_count(summary['fragments_final'], 'fragment')}; {_slow_motion(summary)}outputs in {summary['out_dir']}")
+
+
+def _slow_motion(summary: dict) -> str:
+    """``video 4x slower (100 fps played at 25); `` when the video plays slower (or faster) than
+    it was sampled, else nothing."""
+    f = summary.get("slow_motion")
+    if f is None or f == 1.0:
+        return ""
+    fps, play = summary.get("fps"), summary.get("playback_fps")
+    rates = f" ({fps:g} fps played at {play:g})" if fps and play else ""
+    return f"video {f:g}x slower{rates}; " if f > 1 else f"video {1 / f:g}x faster{rates}; "
 
 
 def _print_summary(ns, summary) -> None:

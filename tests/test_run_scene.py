@@ -98,7 +98,11 @@ def test_summary_line_counts():
     assert summary_line(s) == ("x: 1 frame, 5200 steps, 0.8 s stepping (6,259 steps/s, serial), 7.6 s in all; "
                                "1 broken cement link, 1 fragment; outputs in o")
     s.update(frames=24, broken_links=54, fragments_final=3)
-    assert "x: 24 frames," in summary_line(s) and "; 54 broken cement links, 3 fragments;" in summary_line(s)
+    assert "x: 24 frames," in summary_line(s) and "; 54 broken cement links, 3 fragments; outputs" in summary_line(s)
+    s.update(fps=100.0, playback_fps=25.0, slow_motion=4.0)  # slow motion: the line says the factor
+    assert summary_line(s).endswith("3 fragments; video 4x slower (100 fps played at 25); outputs in o")
+    s.update(fps=25.0, playback_fps=25.0, slow_motion=1.0)
+    assert "video" not in summary_line(s)
 
 
 def tower(n=6, tilt=0.35):
