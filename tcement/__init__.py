@@ -18,6 +18,8 @@ _NAMES = {
     "Simulation": "simulation", "SimulationBlowUp": "simulation",
     "UnstableTimeStep": "stability",
     "Region": "cement",
+    "Fatigue": "fatigue",
+    "Sinusoid": "motion", "Samples": "motion",
     "DryFriction": "environment",
     "load_config": "config",
     "build_scene": "scenes",

@@ -31,6 +31,13 @@ class LinkTable:
     dbreak: np.ndarray  # (l,) m, cement
     dfree: np.ndarray  # (l,) m, cement
     level: np.ndarray  # (l,) int32: cement level (0 = inside an atom / not cement)
+    fat_m: np.ndarray  # (l,) cement fatigue exponent m (0: no fatigue)
+    fat_e: np.ndarray  # (l,) cement fatigue endurance e (load fraction)
+    fat_h: np.ndarray  # (l,) cement fatigue counting hysteresis h (load fraction)
+
+    @property
+    def has_fatigue(self) -> bool:
+        return bool(self.count and np.any(self.fat_m > 0))
 
     @property
     def count(self) -> int:
@@ -93,6 +100,9 @@ class SceneBuilder:
         self._component: dict[int, int] = {}  # atom id -> component id (recursive construction)
         self._radius: dict[int, float] = {}  # mass id -> contact radius (m), overrides the default
         self.pendulum = None  # (pivot, bob) mass ids
+        self.drives: list[tuple] = []  # (mass ids, motion), in the order given
+        self.shaker = None  # the ground's motion (tc.Sinusoid, ...), or None
+        self._drive_origin: dict[int, np.ndarray] = {}  # mass id -> X0 (m) its motion starts from
 
     def copy(self) -> "SceneBuilder":
         """An independent copy of everything collected so far (masses, links, atoms, environment)."""
@@ -329,6 +339,68 @@ class SceneBuilder:
                 raise ValueError(f"fasten: stiffness must be > 0 and damping >= 0, got {stiffness!r}, {damping!r}")
         self.fastened.append((ids, stiffness, damping))
 
+    def drive(self, mass_ids, motion) -> None:
+        """Make masses follow a prescribed motion (``tc.Sinusoid(...)``, ``tc.Samples(...)``):
+        mass i is at ``X0_i + motion.displacement(t)`` at every step, ``X0_i`` the position
+        where it is now. Driven masses are fixed masses that the step kernel moves (no host work
+        per step): nothing pushes them back, and their links and contacts act on the others.
+        A mass may be driven once."""
+        from .motion import as_motion
+
+        motion = as_motion(motion)
+        ids = np.unique(np.asarray(mass_ids, dtype=np.int64).reshape(-1))
+        if ids.size and (ids.min() < 0 or ids.max() >= self._n):
+            raise ValueError(f"drive: mass ids must be in 0..{self._n - 1}")
+        taken = set().union(*(set(i.tolist()) for i, _ in self.drives)) if self.drives else set()
+        again = sorted(taken & set(ids.tolist()))
+        if again:
+            raise ValueError(f"drive: mass {again[0]} is already driven")
+        fx = self.fixed()
+        fx[ids] = True
+        self._fixed = [fx]
+        vel = self.velocities()
+        vel[ids] = 0.0
+        self._vel = [vel]
+        pos = self.positions()
+        for i in ids.tolist():
+            self._drive_origin.setdefault(int(i), pos[i].copy())
+        self.drives.append((ids, motion))
+
+    def shake(self, motion) -> None:
+        """A shaking table: the ground (its plane and its mass) and every fastened foundation
+        follow ``motion`` together (held foundations are driven by it, the foundation springs'
+        ends move with it); the ground's bumper and dry friction act on the velocity relative
+        to the moving ground. Masses given to :meth:`drive` keep their own motion."""
+        from .motion import as_motion
+
+        self.shaker = as_motion(motion, "the shaker's motion")
+
+    def drive_table(self):
+        """(motions, per-mass motion index (-1: not driven), per-mass origin X0 (m)) of the
+        driven masses: those of :meth:`drive`, and with :meth:`shake` the ground mass and the
+        held foundations. The shaker, when there is one, is the last motion."""
+        n = self._n
+        index = np.full(n, -1, np.int64)
+        motions = []
+        for ids, m in self.drives:
+            motions.append(m)
+            index[ids] = len(motions) - 1
+        if self.shaker is not None:
+            motions.append(self.shaker)
+            k = len(motions) - 1
+            held = [ids for ids, stiff, _ in self.fastened if stiff is None]
+            if self.ground is not None:
+                held.append(np.array([self.ground.mass_id]))
+            for ids in held:
+                ids = np.asarray(ids, np.int64)
+                free = ids[index[ids] < 0]
+                index[free] = k
+        pos = self.positions()
+        origin = pos.copy()
+        for i in np.nonzero(index >= 0)[0].tolist():
+            origin[i] = self._drive_origin.setdefault(int(i), pos[i].copy())
+        return motions, index, origin
+
     def add_pendulum(self, pivot, bob_mass: float, length: float, angle: float, plane="xz",
                      rod_stiffness: float | None = None, rod_damping: float = 0.0,
                      bob_radius: float | None = None) -> int:
@@ -450,7 +522,7 @@ class SceneBuilder:
         zero = np.zeros(nl)
         k = _broadcast(params.stiffness, nl, "stiffness")
         z = _broadcast(getattr(params, "damping", 0.0), nl, "damping")
-        kc = kr = dpeak = dbreak = dfree = zero
+        kc = kr = dpeak = dbreak = dfree = fm = fe = fh = zero
         if code in (L.BUFFER, L.VISCO_ELASTIC_BUFFER):
             if rest_lengths is not None:
                 raise ValueError("buffer links take their rest length from 'threshold', not rest_lengths")
@@ -472,6 +544,9 @@ class SceneBuilder:
             dpeak = rest * _broadcast(params.peak_ratio, nl, "peak_ratio")
             dbreak = rest * _broadcast(params.break_ratio, nl, "break_ratio")
             dfree = rest * _broadcast(params.free_ratio, nl, "free_ratio")
+            fat = params.fatigue
+            if fat is not None:
+                fm, fe, fh = (np.full(nl, v) for v in (fat.exponent, fat.endurance, fat.hysteresis))
         t = self._links
         t["pairs"].append(pr.copy())
         t["type"].append(np.full(nl, code, dtype=np.int32))
@@ -484,6 +559,9 @@ class SceneBuilder:
         t["dbreak"].append(np.asarray(dbreak, dtype=np.float64))
         t["dfree"].append(np.asarray(dfree, dtype=np.float64))
         t["level"].append(np.full(nl, int(level), dtype=np.int32))
+        t["fat_m"].append(np.asarray(fm, dtype=np.float64))
+        t["fat_e"].append(np.asarray(fe, dtype=np.float64))
+        t["fat_h"].append(np.asarray(fh, dtype=np.float64))
         ids = np.arange(self._nl, self._nl + nl, dtype=np.int64)
         self._nl += nl
         return ids

@@ -5,10 +5,12 @@ Taichi compiles a copy kernel for every field it fills or reads with ``from_nump
 ``to_numpy`` (about 20 ms each here: twenty fields a model, seven a state, eight a contact
 grid); one kernel of one loop over the longest table costs about as much as one of them.
 
-The model's upload takes six packed arrays, already in the model's precision: per mass (real:
-mass, inverse mass; int: fixed flag, atom id, and the CSR start of each of the n + 1 rows), per
-CSR entry (real: rest length, stiffness, damping; int: other mass, link, type) and per link
-(real: the cement's kc, kr, d_peak, d_break, d_free; int: the two masses). The state's download
+The model's upload takes seven packed arrays, already in the model's precision: per mass (real:
+mass, inverse mass; int: fixed flag, atom id, the CSR start of each of the n + 1 rows, and the
+motion of a driven mass), per CSR entry (real: rest length, stiffness, damping; int: other mass,
+link, type), per link (real: the cement's kc, kr, d_peak, d_break, d_free and its fatigue
+exponent, endurance and hysteresis; int: the two masses), and the driven masses' origins
+(float64, whatever the precision). The state's download
 writes numpy arrays of the fields' own shapes and types (``State.snapshot``).
 
 (Kept apart from model.py, whose ``from __future__ import annotations`` would turn the kernels'
@@ -28,18 +30,24 @@ def upload_kernel(model):
                                                model.entry_k, model.entry_z)
     l_i, l_j = model.link_i, model.link_j
     kc, kr, dpeak, dbreak, dfree = model.link_kc, model.link_kr, model.link_dpeak, model.link_dbreak, model.link_dfree
+    fat, drv = model.has_fatigue, model.has_drive
+    fm, fe, fh = model.link_fat_m, model.link_fat_e, model.link_fat_h
+    m_drive, m_origin = model.mass_drive, model.drive_origin
 
     rows = max(n + 1, ne, nl)
 
     @ti.kernel
     def upload(mr: ti.types.ndarray(), mi: ti.types.ndarray(), er: ti.types.ndarray(), ei: ti.types.ndarray(),
-               lr: ti.types.ndarray(), li: ti.types.ndarray()):
+               lr: ti.types.ndarray(), li: ti.types.ndarray(), do: ti.types.ndarray()):
         for r in range(rows):  # one loop (one task to compile) over the longest of the tables
             if r < n:
                 mass[r] = mr[r, 0]
                 mass_inv[r] = mr[r, 1]
                 mass_fixed[r] = mi[r, 0]
                 mass_atom[r] = mi[r, 1]
+                if ti.static(drv):
+                    m_drive[r] = mi[r, 3]
+                    m_origin[r] = ti.Vector([do[r, 0], do[r, 1], do[r, 2]])
             if r < n + 1:
                 csr_start[r] = mi[r, 2]
             if r < ne:
@@ -58,6 +66,10 @@ def upload_kernel(model):
                     dpeak[r] = lr[r, 2]
                     dbreak[r] = lr[r, 3]
                     dfree[r] = lr[r, 4]
+                    if ti.static(fat):
+                        fm[r] = lr[r, 5]
+                        fe[r] = lr[r, 6]
+                        fh[r] = lr[r, 7]
 
     return upload
 
@@ -65,26 +77,30 @@ def upload_kernel(model):
 #: The state fields :func:`state_download_kernel` reads, in its arguments' order (``State.snapshot``
 #: falls back to one ``to_numpy`` per field when ``State.FIELDS`` is not this).
 STATE_FIELDS = ("anchor", "offset", "disp", "link_state", "link_break_step", "link_break_pos",
-                "link_break_anchor", "entry_dprev")
+                "link_break_anchor", "entry_dprev", "link_damage", "link_cycle")
 
 
 def state_download_kernel(state):
     """``download(*arrays)``: every per-step field of ``state`` (``State.FIELDS``, in that order:
     anchor, offset, disp, link_state, link_break_step, link_break_pos, link_break_anchor,
-    entry_dprev) into numpy arrays of the fields' shapes."""
+    entry_dprev, and the fatigue counter's two buffers link_damage, link_cycle) into numpy arrays
+    of the fields' shapes."""
     na = state.anchor.shape[0]
     nl = state.link_state.shape[0]
     nd = state.entry_dprev.shape[0]
     A, U, D = state.anchor, state.offset, state.disp
     ls, lstep, lpos, lanc = state.link_state, state.link_break_step, state.link_break_pos, state.link_break_anchor
     dprev = state.entry_dprev
-    rows = max(2 * na, nl, nd)
+    dmg, cyc = state.link_damage, state.link_cycle
+    nf = state.link_damage.shape[1]
+    rows = max(2 * na, nl, nd, 2 * nf)
 
     @ti.kernel
     def download(anchor: ti.types.ndarray(), offset: ti.types.ndarray(), disp: ti.types.ndarray(),
                  link_state: ti.types.ndarray(), link_break_step: ti.types.ndarray(),
                  link_break_pos: ti.types.ndarray(), link_break_anchor: ti.types.ndarray(),
-                 entry_dprev: ti.types.ndarray()):
+                 entry_dprev: ti.types.ndarray(), link_damage: ti.types.ndarray(),
+                 link_cycle: ti.types.ndarray()):
         for r in range(rows):
             if r < na:
                 for c in ti.static(range(3)):
@@ -102,5 +118,10 @@ def state_download_kernel(state):
                     link_break_anchor[r, c] = lanc[r][c]
             if r < nd:
                 entry_dprev[r] = dprev[r]
+            if r < 2 * nf:
+                b, l = r // nf, r % nf
+                link_damage[b, l] = dmg[b, l]
+                for c in ti.static(range(2)):
+                    link_cycle[b, l, c] = cyc[b, l][c]
 
     return download

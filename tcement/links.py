@@ -47,6 +47,8 @@ class LinkParams:
     """
 
     type_code: int = -1
+    #: Fields that are not numbers (checked by the subclass).
+    _not_numbers: tuple = ()
 
     @staticmethod
     def law_force(t, s, d, rate, state):
@@ -68,7 +70,7 @@ class LinkParams:
     def _validate(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if v is None:
+            if v is None or f.name in self._not_numbers:
                 continue
             _check_nonneg(type(self).__name__, f.name, v)
 
@@ -165,6 +167,9 @@ class Cement(LinkParams):
 
     Viscosity ``damping`` acts in zones 1 and 2. A broken link gives no force at all (collisions,
     when enabled, take over). Units: N/m, N*s/m, ratios dimensionless.
+    ``fatigue=tc.Fatigue(exponent, endurance)``: the link also wears under repeated loads
+    below its peak and breaks when its damage reaches 1 (see :mod:`tcement.fatigue`); None
+    (the default): no fatigue, and the fatigue code is compiled out.
     ``compression_stiffness`` defaults to ``stiffness``; ``repulsion_stiffness`` to
     ``0.1*stiffness``.
     """
@@ -176,10 +181,17 @@ class Cement(LinkParams):
     peak_ratio: object = 1.01
     break_ratio: object = 1.03
     free_ratio: object = 1.06
+    fatigue: object = None
     type_code = CEMENT
+    _not_numbers = ("fatigue",)
 
     def _validate(self) -> None:
         super()._validate()
+        if self.fatigue is not None:
+            from .fatigue import Fatigue
+
+            if not isinstance(self.fatigue, Fatigue):
+                raise ValueError(f"Cement.fatigue must be tc.Fatigue(...) or None, got {self.fatigue!r}")
         p = np.asarray(self.peak_ratio, dtype=np.float64)
         b = np.asarray(self.break_ratio, dtype=np.float64)
         f = np.asarray(self.free_ratio, dtype=np.float64)

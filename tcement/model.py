@@ -72,6 +72,11 @@ def _field(fb, dtype, n, vec=0):
     return f
 
 
+def _shaker_index(builder, motions) -> int:
+    """Index of the shaking table's motion in a model's motion table (the last), -1 without one."""
+    return len(motions) - 1 if builder.shaker is not None else -1
+
+
 class Model:
     """Static description of a scene on the Taichi device. Built once by ``finalize``.
 
@@ -119,6 +124,15 @@ class Model:
         self.has_cement = L.CEMENT in self.types_present
         start, nbr, lid = build_csr(self.n, table.pairs if self.nl else np.zeros((0, 2), np.int64))
         self.np.update(csr_start=start, entry_nbr=nbr, entry_link=lid)
+        # fatigue of cement (tcement.fatigue): exponent, endurance, hysteresis per link
+        self.has_fatigue = bool(self.has_cement and table.has_fatigue)
+        # driven masses (tcement.motion): motion index (-1: none) and the origin X0 (float64)
+        motions, drive, origin = builder.drive_table()
+        self.motion_list = motions
+        self.has_drive = bool(np.any(drive >= 0))
+        self.np["drive"] = drive
+        self.np["drive_origin"] = origin
+        self.shaker_index = _shaker_index(builder, motions)
 
     def _allocate(self) -> None:
         fb = ti.FieldsBuilder()
@@ -143,7 +157,17 @@ class Model:
         self.link_dpeak = _field(fb, R, nc)
         self.link_dbreak = _field(fb, R, nc)
         self.link_dfree = _field(fb, R, nc)
+        nf = self.nl if self.has_fatigue else 1
+        self.link_fat_m = _field(fb, R, nf)
+        self.link_fat_e = _field(fb, R, nf)
+        self.link_fat_h = _field(fb, R, nf)
+        nd = self.n if self.has_drive else 1
+        self.mass_drive = _field(fb, ti.i32, nd)
+        self.drive_origin = _field(fb, ti.f64, nd, 3)
         self._tree = fb.finalize()
+        from .motion.device import MotionTable
+
+        self.motions = MotionTable(self.motion_list) if self.motion_list else None
 
     def _fill(self) -> None:
         """Write every field, in one kernel (a from_numpy per field would compile one copy kernel
@@ -157,25 +181,32 @@ class Model:
         i32 = np.int32
         per_mass_real = np.zeros((max(self.n, 1), 2), rt)
         per_mass_real[: self.n] = np.column_stack([m, inv])
-        per_mass_int = np.zeros((self.n + 1, 3), i32)
+        per_mass_int = np.zeros((self.n + 1, 4), i32)
         per_mass_int[: self.n, 0] = fixed
         per_mass_int[: self.n, 1] = self.np["atom"]
         per_mass_int[:, 2] = start
         e_real = np.zeros((max(ne, 1), 3), rt)
         e_int = np.zeros((max(ne, 1), 3), i32)
-        l_real = np.zeros((max(nc, 1), 5), rt)
+        l_real = np.zeros((max(nc, 1), 8), rt)
         l_int = np.zeros((max(self.nl, 1), 2), i32)
         if self.nl:
             e_real[:ne] = np.column_stack([table.rest[lid], table.k[lid], table.z[lid]])
             e_int[:ne] = np.column_stack([nbr, lid, table.type[lid]])
             l_int[: self.nl] = table.pairs
             if self.has_cement:
-                l_real[: self.nl] = np.column_stack([table.kc, table.kr, table.dpeak, table.dbreak, table.dfree])
+                l_real[: self.nl, :5] = np.column_stack([table.kc, table.kr, table.dpeak, table.dbreak, table.dfree])
+            if self.has_fatigue:
+                l_real[: self.nl, 5:] = np.column_stack([table.fat_m, table.fat_e, table.fat_h])
+        drive, origin = self.np["drive"], self.np["drive_origin"]
+        d_origin = np.zeros((max(self.n, 1) if self.has_drive else 1, 3))
+        if self.has_drive:
+            per_mass_int[: self.n, 3] = drive
+            d_origin[: self.n] = origin
         if self._upload is None:
             from .device_io import upload_kernel
 
             self._upload = upload_kernel(self)
-        self._upload(per_mass_real, per_mass_int, e_real, e_int, l_real, l_int)
+        self._upload(per_mass_real, per_mass_int, e_real, e_int, l_real, l_int, d_origin)
 
     def refill(self, builder) -> None:
         """Take the values of another scene of the same :meth:`shape_of` into these fields (its
@@ -189,6 +220,8 @@ class Model:
         if self._tree is not None:
             self._tree.destroy()
             self._tree = None
+        if self.motions is not None:
+            self.motions.destroy()
 
 
 #: How positions are split into anchor + offset (see :class:`State`).
@@ -216,16 +249,23 @@ class State:
     Fields: ``anchor`` (n,), ``offset`` and ``disp`` (2, n): buffer ``cur`` holds step n, the
     other receives step n+1; the step counter; per link ``link_state`` (0 intact, 1 broken),
     ``link_break_step`` (-1 while intact) and ``link_break_pos`` + ``link_break_anchor`` (m, the
-    midpoint of the two masses when it broke: see :meth:`break_positions`); for damped links each CSR entry's length at X(n-1), ``entry_dprev`` (m)."""
+    midpoint of the two masses when it broke: see :meth:`break_positions`); for damped links each
+    CSR entry's length at X(n-1), ``entry_dprev`` (m); with fatigue (:mod:`tcement.fatigue`), per
+    link and double-buffered like the positions, the damage ``link_damage`` (int32 counts of
+    1/UNIT) and the cycle counter ``link_cycle`` (valley, running peak; a peak < 0 while
+    falling)."""
 
     #: Per-step device fields of a state (snapshots and checkpoints carry all of them).
     FIELDS = ("anchor", "offset", "disp", "link_state", "link_break_step", "link_break_pos",
-              "link_break_anchor", "entry_dprev")
+              "link_break_anchor", "entry_dprev", "link_damage", "link_cycle")
     #: The fields of those that hold one value per link.
     LINK_FIELDS = ("link_state", "link_break_step", "link_break_pos", "link_break_anchor")
+    #: The per-link fields kept in two buffers (2, links): the fatigue counter.
+    LINK_BUFFERED_FIELDS = ("link_damage", "link_cycle")
     #: What the per-step fields hold in a new state (0 for those not named; ``anchor``,
     #: ``offset`` and ``disp`` are written by :meth:`set`). :meth:`reset` writes the same, so a
-    #: state reused for the next scene (:mod:`tcement.slots`) starts as a new one.
+    #: state reused for the next scene (:mod:`tcement.slots`) starts as a new one. (The fatigue
+    #: counter starts at 0: no damage, rising from the valley 0 with the running peak 0.)
     INITIAL = {"link_break_step": -1}
 
     def __init__(self, model: Model, positions: np.ndarray, velocities: np.ndarray, dt: float,
@@ -257,6 +297,10 @@ class State:
         self.link_break_anchor = _field(fb, R, nl, 3)
         # length of each damped CSR entry at X(n-1), m (written by its own mass every step)
         self.entry_dprev = _field(fb, R, model.n_entries if model.has_damping else 1)
+        nf = model.nl if model.has_fatigue else 1
+        self.link_damage = ti.field(ti.i32)
+        self.link_cycle = ti.Vector.field(2, dtype=R)
+        fb.dense(ti.ij, (2, nf)).place(self.link_damage, self.link_cycle)
         self.blowup = ti.field(ti.i64, shape=())  # smallest step*n + mass that went non-finite
         self._tree = fb.finalize()
         self.n = model.n
@@ -326,6 +370,15 @@ class State:
 
     def link_states(self, nl: int) -> np.ndarray:
         return self._read("link_state")[:nl].copy()
+
+    def damages(self, nl: int, fatigue: bool) -> np.ndarray:
+        """Damage of every link at step n, float64 in [0, 1] (zeros without fatigue)."""
+        if not fatigue:
+            return np.zeros(nl)
+        from .fatigue import UNIT
+
+        counts = self._read("link_damage")[self.b_cur, :nl]
+        return counts.astype(np.float64) / UNIT
 
     def set(self, x_now: np.ndarray, x_prev: np.ndarray) -> None:
         """Write X(n) and X(n-1) (m, float64): the anchor becomes X(n) rounded to the model's

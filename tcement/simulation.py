@@ -171,6 +171,17 @@ class Simulation:
             a = np.ascontiguousarray(np.asarray(a))
             h.update(str(a.dtype).encode() + str(a.shape).encode())
             h.update(a.tobytes())
+        extra = []
+        if t.has_fatigue:
+            extra += [t.fat_m, t.fat_e, t.fat_h]
+        if self.model.has_drive or self.model.motions is not None:
+            extra += [m["drive"], m["drive_origin"]]
+            extra += [np.concatenate([mo.row(), *(np.ravel(a) for a in mo.samples())])
+                      for mo in self.model.motions.motions]
+        for a in extra:  # only scenes with fatigue or motions: the others keep their fingerprint
+            a = np.ascontiguousarray(np.asarray(a))
+            h.update(str(a.dtype).encode() + str(a.shape).encode())
+            h.update(a.tobytes())
         h.update(f"{self.model.precision}|{self.dt!r}|{self.model.medium_damping!r}|{self.solver.fused}|"
                  f"{self.state.anchors}".encode())
         return h.hexdigest()
@@ -323,14 +334,14 @@ class Simulation:
         states = self.link_states()
         env = self.solver.env
 
-        def pot(xx):
+        def pot(xx, t):
             parts = {"links": float(np.sum(link_energies(self.model.links, xx, states))),
                      "gravity": -float(np.sum(m[mobile] * (xx[mobile] @ self.model.gravity)))}
             if env is not None and env.active:
-                parts.update(env.energies(xx, v))
+                parts.update(env.energies(xx, v, t))
             return parts
 
-        a, b = pot(x), pot(xp)
+        a, b = pot(x, self.time), pot(xp, self.time - self.dt)
         out = {"kinetic": kin}
         out.update({k: 0.5 * (a[k] + b[k]) for k in a})
         out["potential"] = sum(v_ for k_, v_ in out.items() if k_ != "kinetic")
@@ -363,6 +374,9 @@ class Simulation:
                 f"cementing would make the time step {self.dt:.6g} s unstable (bound "
                 f"{report.dt_max:.6g} s at mass {report.mass}); use softer cement or a smaller dt")
         per_link = {name: getattr(self.state, name).to_numpy()[:nl_old] for name in State.LINK_FIELDS}
+        had_fatigue = self.model.has_fatigue
+        buffered = ({name: getattr(self.state, name).to_numpy()[:, :nl_old] for name in State.LINK_BUFFERED_FIELDS}
+                    if had_fatigue else {})
         step, blow = self.state.step, int(self.state.blowup[None])
         substeps = self.solver.fused
         precision, anchors = self.model.precision, self.state.anchors
@@ -384,10 +398,22 @@ class Simulation:
                 buf = f.to_numpy()
                 buf[:nl_old] = arr
                 f.from_numpy(buf)
+        if self.model.has_fatigue:
+            for name, arr in buffered.items():  # the fatigue counters of the old links, both buffers
+                f = getattr(self.state, name)
+                buf = f.to_numpy()
+                buf[:, :nl_old] = arr
+                f.from_numpy(buf)
         self.state.invalidate()
         self.state.dirty = True  # the damped lengths and the contact lists of these positions
         self._report = report
         return new
+
+    def damages(self) -> np.ndarray:
+        """Fatigue damage of every link in [0, 1] (float64; 0 for links without fatigue, and
+        every link when the scene has none): 1 for a link that broke by fatigue."""
+        self._check_alive()
+        return self.state.damages(self.model.nl, self.model.has_fatigue)
 
     def cement_mask(self) -> np.ndarray:
         """Boolean mask of the cement links among all links."""
@@ -431,8 +457,10 @@ class Simulation:
 
     def break_log(self) -> list:
         """Every cement break so far: dicts with step, t (s), link, mass_i, mass_j, level,
-        x, y, z (m, midpoint of the two masses when the link reached zone 4), sorted by step."""
+        x, y, z (m, midpoint of the two masses when the link broke) and cause ("overload": it
+        reached its free zone; "fatigue": its damage reached 1), sorted by step."""
         nl = self.model.nl
+        tired = self.damages() >= 1.0
         step = self.state.link_break_step.to_numpy()[:nl]
         pos = self.state.break_positions(nl)
         sel = np.nonzero(step >= 0)[0]
@@ -440,7 +468,8 @@ class Simulation:
         t = self.model.links
         return [{"step": int(step[l]), "t": float(step[l]) * self.dt, "link": int(l),
                  "mass_i": int(t.pairs[l, 0]), "mass_j": int(t.pairs[l, 1]), "level": int(t.level[l]),
-                 "x": float(pos[l, 0]), "y": float(pos[l, 1]), "z": float(pos[l, 2])} for l in sel]
+                 "x": float(pos[l, 0]), "y": float(pos[l, 1]), "z": float(pos[l, 2]),
+                 "cause": "fatigue" if tired[l] else "overload"} for l in sel]
 
     def stats(self) -> dict:
         """Solver counters: contact grid rebuilds and grid growths (cell overflows)."""

@@ -143,8 +143,49 @@ class Solver:
         anchored = S.anchored
         blowup = S.blowup
 
+        has_fat = M.has_fatigue
+        if has_fat:
+            from .fatigue import make_funcs as fatigue_funcs
+
+            fat_tired, fat_carry, fat_update = fatigue_funcs(M, S)
+        else:
+            fat_tired = fat_carry = fat_update = None
+
         @ti.func
-        def link_scalar(e, t, d, dp, i, j, bc, step, inv_T):
+        def tired(l, bc):
+            """The link's damage has reached 1 (always False without fatigue)."""
+            out = False
+            if ti.static(has_fat):
+                out = fat_tired(l, bc)
+            return out
+
+        has_drive = M.has_drive
+        if M.motions is not None:
+            M.motions.set_dt(T)
+        motion_at = M.motions.make_func() if has_drive else None
+        m_drive, m_origin = M.mass_drive, M.drive_origin
+
+        @ti.func
+        def driven(i):
+            out = False
+            if ti.static(has_drive):
+                out = m_drive[i] >= 0
+            return out
+
+        @ti.func
+        def drive_to(i, bn, step):
+            """Put driven mass i at X0 + p(t(n+1)), D(n+1) = p(t(n+1)) - p(t(n)) (float64, then
+            rounded once)."""
+            if ti.static(has_drive):
+                k = m_drive[i]
+                p1 = motion_at(k, step + 1)
+                p0 = motion_at(k, step)
+                ai = ti.cast(A[i], ti.f64)
+                U[bn, i] = ti.cast((m_origin[i] - ai) + p1, R)
+                D[bn, i] = ti.cast(p1 - p0, R)
+
+        @ti.func
+        def link_scalar(e, t, d, dp, i, j, bc, bn, step, inv_T):
             """Scalar force (> 0 repulsive) of CSR entry e at distance d (d(n-1) = dp)."""
             fs = ti.cast(0.0, R)
             if ti.static(has_ve):
@@ -167,15 +208,22 @@ class Solver:
                     l = e_link[e]
                     if lstate[l] == 0:
                         d0 = e_rest[e]
-                        if d >= c_dfree[l]:
-                            # Zone 4 reached: latch for ever (both ends write the same values).
+                        if d >= c_dfree[l] or tired(l, bc):
+                            # Zone 4 reached (or worn out): latch for ever (both ends write the
+                            # same values).
                             lstate[l] = 1
                             lstep[l] = step
                             lpos[l] = 0.5 * (U[bc, i] + U[bc, j])
                             lanc[l] = 0.5 * (A[i] + A[j])
+                            if ti.static(has_fat):
+                                fat_carry(l, bc, bn)
                         elif d >= c_dbreak[l]:
+                            if ti.static(has_fat):
+                                fat_update(l, d, d0, bc, bn)
                             fs = c_kr[l] * ti.min(d - c_dbreak[l], c_dfree[l] - d)
                         else:
+                            if ti.static(has_fat):
+                                fat_update(l, d, d0, bc, bn)
                             if d < d0:
                                 fs = -c_kc[l] * (d - d0)
                             elif d < c_dpeak[l]:
@@ -185,17 +233,46 @@ class Solver:
                                     c_dbreak[l] - c_dpeak[l])
                             if ti.static(has_damp):
                                 fs -= e_z[e] * (d - dp) * inv_T
+                    elif ti.static(has_fat):
+                        fat_carry(l, bc, bn)  # broken before: the counter stays as it was
             return fs
+
+        @ti.func
+        def integrate(i, ai, ui, di, xi, f, bc, bn, step):
+            """D(n+1) and X(n+1) of mobile mass i from its link force ``f`` (N) and the
+            environment's, gravity and the medium."""
+            cT2, cinvT = consts[1], consts[2]
+            g_vec = ti.Vector([consts[3], consts[4], consts[5]])
+            cmed = consts[6]
+            fn = ti.cast(0.0, R)
+            ft = f
+            if ti.static(has_env):
+                fe = env_force(i, xi, di, bc, step)
+                ft += ti.Vector([fe[0], fe[1], fe[2]])
+                fn = fe[3]
+            acc = ft * mass_inv[i] + g_vec
+            if ti.static(has_med):
+                acc -= (cmed * cinvT * mass_inv[i]) * di
+            dnew = di + cT2 * acc
+            if ti.static(has_env):
+                dnew = env_finish(i, ai + ui, dnew, fn, cT2, step)
+            unew = ui + dnew
+            U[bn, i] = unew
+            D[bn, i] = dnew
+            xnew = ai + unew
+            if not (xnew.dot(xnew) < lim2):
+                ti.atomic_min(blowup[None], ti.cast(step, ti.i64) * n + i)
 
         @ti.func
         def mass_step(i, bc, bn, step):
             """Step n+1 of mass i from step n (buffer bc) into buffer bn."""
             cT2, cinvT = consts[1], consts[2]
-            g_vec = ti.Vector([consts[3], consts[4], consts[5]])
-            cmed = consts[6]
             ai = A[i]
             ui = U[bc, i]
-            if mass_fixed[i] != 0:
+            immobile = mass_fixed[i] != 0
+            if ti.static(has_drive):
+                immobile = immobile and m_drive[i] < 0
+            if immobile:
                 U[bn, i] = ui
                 D[bn, i] = ti.Vector([0.0, 0.0, 0.0], dt=R)
             else:
@@ -217,26 +294,20 @@ class Solver:
                         t = single_code
                         if ti.static(not single_type):
                             t = e_type[e]
-                        fs = link_scalar(e, t, d, dp, i, j, bc, step, cinvT)
+                        fs = link_scalar(e, t, d, dp, i, j, bc, bn, step, cinvT)
                         if d > 0.0:
                             f += (fs / d) * dx
-                fn = ti.cast(0.0, R)
-                if ti.static(has_env):
-                    fe = env_force(i, xi, di, bc, step)
-                    f += ti.Vector([fe[0], fe[1], fe[2]])
-                    fn = fe[3]
-                acc = f * mass_inv[i] + g_vec
-                if ti.static(has_med):
-                    acc -= (cmed * cinvT * mass_inv[i]) * di
-                dnew = di + cT2 * acc
-                if ti.static(has_env):
-                    dnew = env_finish(i, ai + ui, dnew, fn, cT2)
-                unew = ui + dnew
-                U[bn, i] = unew
-                D[bn, i] = dnew
-                xnew = ai + unew
-                if not (xnew.dot(xnew) < lim2):
-                    ti.atomic_min(blowup[None], ti.cast(step, ti.i64) * n + i)
+                if ti.static(has_drive):
+                    if driven(i):
+                        # Its links were evaluated for their state only (cement latches,
+                        # fatigue): its position is prescribed. The contact lists follow it.
+                        drive_to(i, bn, step)
+                        if ti.static(has_env):
+                            env_finish(i, xi, D[bn, i], ti.cast(0.0, R), cT2, step)
+                    else:
+                        integrate(i, ai, ui, di, xi, f, bc, bn, step)
+                else:
+                    integrate(i, ai, ui, di, xi, f, bc, bn, step)
 
         @ti.func
         def halted():

@@ -65,8 +65,9 @@ class Environment:
         its index in the launch) (the contact lists' rebuild when one is due);
         ``env_force(i, xi, di, bc, step) -> (fx, fy, fz, f_normal)`` N on mass i from its X(n)
         and D(n) = X(n) - X(n-1);
-        ``env_finish(i, xi, dnew, fn, T2) -> dnew``: dry friction on the predicted displacement
-        D(n+1), and the check (on X(n+1) = xi + dnew) that triggers the next rebuild."""
+        ``env_finish(i, xi, dnew, fn, T2, step) -> dnew``: dry friction on the predicted
+        displacement D(n+1), and the check (on X(n+1) = xi + dnew) that triggers the next
+        rebuild. ``step`` is n (a shaking ground moves with it)."""
         import taichi as ti
 
         R = self.model.real
@@ -87,24 +88,25 @@ class Environment:
         def env_force(i, xi, di, bc, step):
             out = ti.Vector([0.0, 0.0, 0.0, 0.0], dt=R)
             if ti.static(has_sup):
-                out = sup_force(i, xi, di)
+                out = sup_force(i, xi, di, step)
             if ti.static(has_contacts):
                 fc = contact_force(i, di, bc, step)
                 out += ti.Vector([fc[0], fc[1], fc[2], 0.0])
             return out
 
         @ti.func
-        def env_finish(i, xi, dnew, fn, T2):
-            out = friction(i, dnew, fn, T2)
+        def env_finish(i, xi, dnew, fn, T2, step):
+            out = friction(i, dnew, fn, T2, step)
             if ti.static(has_contacts):
                 check_moved(i, xi + out)
             return out
 
         return prestep, env_force, env_finish
 
-    def energies(self, x, v=None) -> dict:
-        """Potential energies (J) of the environment at positions ``x`` (numpy)."""
-        out = self.supports.energies(x)
+    def energies(self, x, v=None, t: float = 0.0) -> dict:
+        """Potential energies (J) of the environment at positions ``x`` (numpy) and time ``t``
+        (s: where a shaking ground is)."""
+        out = self.supports.energies(x, t)
         if self.has_contacts:
             out["contacts"] = float(self.contacts.energy(x))
         return out

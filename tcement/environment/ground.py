@@ -7,6 +7,12 @@ in the plane: the tangential force needed to stop the mass within the step is ap
 stays under ``static * f_n`` (sticking, no creep at all); otherwise the mass slides with
 ``kinetic * f_n`` against its motion. Foundations fastened with a stiffness are visco-elastic
 springs from each mass to the point where it was fastened.
+
+A shaking table (``SceneBuilder.shake``) moves the plane and the springs' ground ends by the
+shaker's displacement ``p(t)``: the bumper acts on the height above the moved plane and on the
+vertical velocity relative to it, friction on the tangential displacement relative to the
+ground's own displacement over the step, the springs on the stretch and velocity relative to
+their moved ends.
 """
 
 import numpy as np
@@ -30,6 +36,8 @@ class Supports:
         self.model = model
         self.has_ground, self.has_friction, self.has_anchor = Supports.shape_of(builder)
         self.active = self.has_ground or self.has_anchor
+        #: index of the shaker in the model's motion table (-1: the ground stands still)
+        self.shaker = model.shaker_index if (self.active and builder.shaker is not None) else -1
         fb = ti.FieldsBuilder()
         self.ground_radius = _field(fb, R, n if self.has_ground else 1)
         m = n if self.has_anchor else 1
@@ -108,42 +116,69 @@ class Supports:
             self._tree = None
 
     def make_funcs(self):
-        """(force, friction) Taichi funcs: ``force(i, xi, di) -> (fx, fy, fz, f_normal)`` N from
-        X(n) and D(n) = X(n) - X(n-1) of mass i, and ``friction(i, dnew, fn, T2) -> dnew`` with
-        the friction applied to the predicted displacement D(n+1)."""
+        """(force, friction) Taichi funcs: ``force(i, xi, di, step) -> (fx, fy, fz, f_normal)`` N
+        from X(n) and D(n) = X(n) - X(n-1) of mass i at step n, and ``friction(i, dnew, fn, T2,
+        step) -> dnew`` with the friction applied to the predicted displacement D(n+1)."""
         R = self.model.real
         params, gradius = self.params, self.ground_radius
         ak, az, apos = self.anchor_k, self.anchor_z, self.anchor_pos
         has_ground, has_friction, has_anchor = self.has_ground, self.has_friction, self.has_anchor
         mass_inv = self.model.mass_inv
+        shaken = self.shaker >= 0
+        ks = self.shaker
+        motion_at = self.model.motions.make_func() if shaken else None
 
         @ti.func
-        def force(i, xi, di):
+        def ground_at(step):
+            """(p(t(n)), p(t(n)) - p(t(n-1))): the ground's displacement and its last step's."""
+            p = ti.Vector([0.0, 0.0, 0.0], dt=R)
+            dp = ti.Vector([0.0, 0.0, 0.0], dt=R)
+            if ti.static(shaken):
+                p1 = motion_at(ks, step)
+                p = ti.cast(p1, R)
+                dp = ti.cast(p1 - motion_at(ks, step - 1), R)
+            return p, dp
+
+        @ti.func
+        def force(i, xi, di, step):
             f = ti.Vector([0.0, 0.0, 0.0], dt=R)
             fn = ti.cast(0.0, R)
             inv_t = params[5]
+            pg, dg = ground_at(step)
             if ti.static(has_ground):
                 h = xi[2] - (params[0] + gradius[i])
+                if ti.static(shaken):
+                    h -= pg[2]
                 if h < 0.0:
                     vz = di[2] * inv_t
+                    if ti.static(shaken):
+                        vz = (di[2] - dg[2]) * inv_t
                     fn = ti.max(-params[1] * h - params[2] * vz, 0.0)
                     f[2] += fn
             if ti.static(has_anchor):
-                f += -ak[i] * (xi - apos[i]) - az[i] * di * inv_t
+                if ti.static(shaken):
+                    f += -ak[i] * (xi - (apos[i] + pg)) - az[i] * (di - dg) * inv_t
+                else:
+                    f += -ak[i] * (xi - apos[i]) - az[i] * di * inv_t
             return ti.Vector([f[0], f[1], f[2], fn])
 
         @ti.func
-        def friction(i, dnew, fn, T2):
+        def friction(i, dnew, fn, T2, step):
             out = dnew
             if ti.static(has_friction):
                 if fn > 0.0:
-                    tx = dnew[0]
-                    ty = dnew[1]
+                    gx = ti.cast(0.0, R)
+                    gy = ti.cast(0.0, R)
+                    if ti.static(shaken):
+                        _, dg = ground_at(step + 1)  # the ground's displacement over this step
+                        gx, gy = dg[0], dg[1]
+                    tx = dnew[0] - gx
+                    ty = dnew[1] - gy
                     tn = ti.sqrt(tx * tx + ty * ty)
                     need = tn / (T2 * mass_inv[i])  # tangential force that stops it this step
                     if need <= params[3] * fn:
-                        out[0] = 0.0
-                        out[1] = 0.0
+                        out[0] = gx
+                        out[1] = gy
                     else:
                         s = params[4] * fn * mass_inv[i] * T2 / tn
                         out[0] = dnew[0] - s * tx
@@ -152,16 +187,20 @@ class Supports:
 
         return force, friction
 
-    def energies(self, x) -> dict:
-        """Potential energies (J) of the ground bumper and the foundation springs at ``x``."""
+    def energies(self, x, t: float = 0.0) -> dict:
+        """Potential energies (J) of the ground bumper and the foundation springs at ``x``, time
+        ``t`` (s)."""
         out = {}
         fixed = self.model.np["fixed"]
+        pg = np.zeros(3)
+        if self.shaker >= 0:
+            pg = self.model.motions.displacement(self.shaker, t)
         if self.has_ground:
             g = self.builder.ground
-            h = x[:, 2] - (g.height + self.ground_radius_np)
+            h = x[:, 2] - (g.height + pg[2] + self.ground_radius_np)
             pen = np.where((h < 0) & ~fixed, h, 0.0)
             out["ground"] = 0.5 * g.stiffness * float(np.sum(pen ** 2))
         if self.has_anchor:
             ak, az, ap = self.anchor_np
-            out["foundations"] = 0.5 * float(np.sum(ak * np.sum((x - ap) ** 2, axis=1)))
+            out["foundations"] = 0.5 * float(np.sum(ak * np.sum((x - (ap + pg)) ** 2, axis=1)))
         return out
