@@ -277,6 +277,15 @@ def populate(cfg):
         ids = np.unique(np.concatenate(ids)) if ids else np.zeros(0, np.int64)
         b.fasten(ids, stiffness=fnd.stiffness, damping=fnd.damping)
         info.foundation_masses = ids
+    sh = env.shaker
+    if sh is not None:
+        if not g.enabled and not (fnd is not None and fnd.groups):
+            raise config_error(cfg, "environment.shaker", "a shaking table moves the ground and the foundations: "
+                               "this scene has neither (environment.ground.enabled is false, no foundations)")
+        # the shaker's clock starts at the release, after the settle stage's steps
+        t0 = int(round(cfg.simulation.settle_time / cfg.simulation.dt)) * cfg.simulation.dt
+        b.shake(tc.Sinusoid(amplitude=tuple(sh.amplitude), frequency=sh.frequency, phase=sh.phase,
+                            start=t0 + sh.start, ramp=sh.ramp))
     p = env.pendulum
     if p is not None and p.enabled:
         d = p.direction
@@ -391,15 +400,21 @@ def cement_arguments(cfg, info, builder):
     import tcement as tc
 
     c = cfg.cement
+    def fatigue(spec):
+        return None if spec is None else tc.Fatigue(exponent=spec.exponent, endurance=spec.endurance,
+                                                    hysteresis=spec.hysteresis)
+
     law = dict(stiffness=c.stiffness, damping=c.damping, compression_stiffness=c.compression_stiffness,
                repulsion_stiffness=c.repulsion_stiffness, peak_ratio=c.peak_ratio, break_ratio=c.break_ratio,
-               free_ratio=c.free_ratio)
+               free_ratio=c.free_ratio, fatigue=fatigue(c.fatigue))
 
     def merged(over, where):
         d = dict(law)
         for k, v in over.model_dump().items():
-            if k in d and v is not None:
+            if k in d and v is not None and k != "fatigue":
                 d[k] = v
+        if over.fatigue is not None:
+            d["fatigue"] = fatigue(over.fatigue)
         if not d["peak_ratio"] < d["break_ratio"] < d["free_ratio"]:
             raise config_error(cfg, where, "need 1 < peak_ratio < break_ratio < free_ratio after the override, got "
                                f"{d['peak_ratio']}, {d['break_ratio']}, {d['free_ratio']}")

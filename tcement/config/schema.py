@@ -12,7 +12,7 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Discriminator, Fie
 
 from .problems import _short, config_error
 
-__all__ = ["Config", "AtomSpec", "CementSpec", "RegionSpec", "ColumnSpec", "WallSpec", "PileSpec",
+__all__ = ["Config", "AtomSpec", "CementSpec", "FatigueSpec", "ShakerSpec", "RegionSpec", "ColumnSpec", "WallSpec", "PileSpec",
            "BlockSpec", "MeshSpec", "VaseShape", "SphereShape", "BoxShape", "MESH_ATOM_TYPES", "SceneSpec",
            "EnvironmentSpec", "SimulationSpec", "OutputSpec", "COLOR_MODES",
            "MAX_MASSES", "MAX_ATOMS", "MAX_FRAMES", "MAX_STEPS", "MAX_SUBSTEPS", "MAX_HELIX_MASSES",
@@ -270,6 +270,7 @@ class CementLaw(_Spec):
     break_ratio: Num = _f(1.03, "d_break / d0: cohesion ends here, dimensionless", gt=1.0, le=10.0)
     free_ratio: Num = _f(1.06, "d_free / d0: beyond it the link is broken for ever, dimensionless",
                          gt=1.0, le=10.0)
+    fatigue: Optional[FatigueSpec] = _f(None, "fatigue under repeated loads below the peak; null: none")
 
     @model_validator(mode="after")
     def _ratios(self):
@@ -277,6 +278,17 @@ class CementLaw(_Spec):
             raise ValueError(f"need 1 < peak_ratio < break_ratio < free_ratio, got {self.peak_ratio}, "
                              f"{self.break_ratio}, {self.free_ratio}")
         return self
+
+
+class FatigueSpec(_Spec):
+    """Fatigue of cement (tcement.Fatigue): cycles from rest to a load fraction f (tension over
+    the peak cohesion) fail after N = ((f - e)/(1 - e))^(-m); damage adds up by Miner's rule."""
+
+    exponent: Num = _f(8.0, "exponent m of the S-N line, dimensionless", gt=0, le=1e3)
+    endurance: Num = _f(0.2, "endurance e: a load fraction under which cycles never damage, dimensionless "
+                             "(0 to below 1)", ge=0, lt=1.0)
+    hysteresis: Num = _f(0.02, "how far the load fraction must fall back from a peak (or rise from a valley) "
+                               "for the counter to see a cycle, dimensionless", gt=0, lt=1.0)
 
 
 class CementOverride(_Spec):
@@ -289,6 +301,7 @@ class CementOverride(_Spec):
     peak_ratio: Optional[Num] = _f(None, "d_peak / d0, dimensionless", gt=1.0, le=10.0)
     break_ratio: Optional[Num] = _f(None, "d_break / d0, dimensionless", gt=1.0, le=10.0)
     free_ratio: Optional[Num] = _f(None, "d_free / d0, dimensionless", gt=1.0, le=10.0)
+    fatigue: Optional[FatigueSpec] = _f(None, "fatigue of these links (default: the section's)")
 
 
 class RegionSpec(CementOverride):
@@ -378,12 +391,25 @@ class CollisionSpec(_Spec):
                              le=10.0)
 
 
+class ShakerSpec(_Spec):
+    """A shaking table: the ground and every fastened foundation move together by
+    amplitude * sin(2 pi frequency (t - start) + phase), t the time since the release, the
+    amplitude growing linearly from 0 over ``ramp`` (tcement.Sinusoid)."""
+
+    amplitude: _bounded3(100.0) = _f((0.0, 0.0, 0.0), "displacement amplitude [ax, ay, az], m (each within +-100)")
+    frequency: Num = _f(1.0, "frequency, Hz", gt=0, le=1e6)
+    phase: Num = _f(0.0, "phase at the start, rad", ge=-1e3, le=1e3)
+    start: Num = _f(0.0, "time after the release when the shaking starts, s", ge=0, le=1e5)
+    ramp: Num = _f(0.0, "time over which the amplitude grows from 0 to full, s", ge=0, le=1e5)
+
+
 class EnvironmentSpec(_Spec):
     gravity: Pos3 = _f((0.0, 0.0, -9.81), "gravity, m/s^2 (each within +-1e4)")
     medium_damping: Num = _f(1e-4, "viscous drag of the medium on every mass, N*s/m", ge=0, le=1e6)
     ground: GroundSpec = _f(GroundSpec(), "the ground plane (one fixed mass underneath)")
     friction: Optional[FrictionSpec] = _f(None, "dry friction on the ground; null: none")
     foundations: Optional[FoundationSpec] = _f(None, "masses fastened to the ground; null: none")
+    shaker: Optional[ShakerSpec] = _f(None, "a shaking table moving the ground and the foundations; null: none")
     pendulum: Optional[PendulumSpec] = _f(None, "the destroyer; null: none")
     collisions: CollisionSpec = _f(CollisionSpec(), "contacts between atoms (and with the bob)")
 

@@ -54,7 +54,9 @@ class Sinusoid(Motion):
     """``p(t) = r(t) * amplitude * sin(2 pi frequency (t - start) + phase)`` for ``t >= start``,
     0 before. ``r`` grows linearly from 0 to 1 over ``ramp`` seconds after ``start`` (1 at once
     when ``ramp`` is 0). amplitude: (ax, ay, az) m; frequency: Hz (> 0); phase: rad; start,
-    ramp: s (>= 0). With a phase other than 0 (or pi) and no ramp the motion jumps at ``start``."""
+    ramp: s (>= 0). With a phase other than 0 (or pi) and no ramp the motion jumps at ``start``;
+    at the end of a ramp the velocity jumps by ``amplitude * sin(2 pi frequency ramp + phase) /
+    ramp`` (a kick), none when the ramp lasts a whole number of half periods (phase 0)."""
 
     amplitude: tuple = (0.0, 0.0, 0.0)
     frequency: float = 1.0
