@@ -19,7 +19,7 @@ _NAMES = {
     "UnstableTimeStep": "stability",
     "Region": "cement",
     "Fatigue": "fatigue",
-    "Sinusoid": "motion", "Samples": "motion",
+    "Sinusoid": "motion", "Samples": "motion", "MotionSum": "motion",
     "DryFriction": "environment",
     "load_config": "config",
     "build_scene": "scenes",

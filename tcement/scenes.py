@@ -284,8 +284,12 @@ def populate(cfg):
                                "this scene has neither (environment.ground.enabled is false, no foundations)")
         # the shaker's clock starts at the release, after the settle stage's steps
         t0 = int(round(cfg.simulation.settle_time / cfg.simulation.dt)) * cfg.simulation.dt
-        b.shake(tc.Sinusoid(amplitude=tuple(sh.amplitude), frequency=sh.frequency, phase=sh.phase,
-                            start=t0 + sh.start, ramp=sh.ramp))
+        shakes = [tc.Sinusoid(amplitude=tuple(k.amplitude), frequency=k.frequency, phase=k.phase,
+                              start=t0 + k.start, ramp=k.ramp, duration=k.duration)
+                  for k in (sh if isinstance(sh, list) else [sh])]
+        if not shakes:
+            raise config_error(cfg, "environment.shaker", "an empty list of shakes: give one or more, or null")
+        b.shake(shakes[0] if len(shakes) == 1 else tc.MotionSum(tuple(shakes)))
     p = env.pendulum
     if p is not None and p.enabled:
         d = p.direction

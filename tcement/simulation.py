@@ -176,8 +176,8 @@ class Simulation:
             extra += [t.fat_m, t.fat_e, t.fat_h]
         if self.model.has_drive or self.model.motions is not None:
             extra += [m["drive"], m["drive_origin"]]
-            extra += [np.concatenate([mo.row(), *(np.ravel(a) for a in mo.samples())])
-                      for mo in self.model.motions.motions]
+            extra += [np.concatenate([leaf.row(), *(np.ravel(a) for a in leaf.samples())])
+                      for mo in self.model.motions.motions for leaf in mo.parts()]
         for a in extra:  # only scenes with fatigue or motions: the others keep their fingerprint
             a = np.ascontiguousarray(np.asarray(a))
             h.update(str(a.dtype).encode() + str(a.shape).encode())

@@ -18,23 +18,29 @@ def test_a_driven_mass_follows_its_motion_at_every_step():
     b = tc.SceneBuilder()
     a = b.add_mass((0.1, 0.2, 0.3), 1.0)
     c = b.add_mass((-0.1, 0.0, 0.05), 1.0)
+    e = b.add_mass((0.3, 0.0, 0.05), 1.0)
     free = b.add_mass((0.0, 0.0, 1.0), 1.0)
+    burst = tc.Sinusoid(amplitude=(0.0, 0.0, 0.01), frequency=40.0, start=0.005, ramp=0.01, duration=0.025)
+    both = burst + table
     b.drive([a], sine)
     b.drive([c], table)
+    b.drive([e], both)
     with pytest.raises(ValueError, match="already driven"):
         b.drive([a, free], table)
     dt = 1e-4
     sim = b.finalize(dt=dt, precision="f64", execution="serial", threads=1)
     x0 = b.positions()
-    for n in range(1, 6):
-        sim.step(97)
+    for n in range(1, 8):
+        sim.step(53)
         t = sim.time
         x, v = sim.positions(), sim.velocities()
-        for i, m in ((a, sine), (c, table)):
+        for i, m in ((a, sine), (c, table), (e, both)):
             np.testing.assert_allclose(x[i], x0[i] + m.displacement(t), rtol=0, atol=1e-12)
             np.testing.assert_allclose(v[i] * dt, m.displacement(t) - m.displacement(t - dt), rtol=0, atol=1e-12)
         assert x[free, 2] < 1.0  # the free mass falls
     assert np.all(sine.displacement([0.0, 0.0099]) == 0.0)  # nothing before start
+    assert np.all(burst.displacement([0.0049, 0.0301, 0.05]) == 0.0)  # nor after the end
+    np.testing.assert_allclose(burst.envelope([0.01, 0.02, 0.025]), [0.5, 1.0, 0.5])
     np.testing.assert_allclose(sine.displacement(0.02), 0.5 * np.sin(2 * math.pi * 7.0 * 0.01 + 0.3)
                                * np.array(sine.amplitude))  # half-way up the ramp
 

@@ -400,7 +400,16 @@ class ShakerSpec(_Spec):
     frequency: Num = _f(1.0, "frequency, Hz", gt=0, le=1e6)
     phase: Num = _f(0.0, "phase at the start, rad", ge=-1e3, le=1e3)
     start: Num = _f(0.0, "time after the release when the shaking starts, s", ge=0, le=1e5)
-    ramp: Num = _f(0.0, "time over which the amplitude grows from 0 to full, s", ge=0, le=1e5)
+    ramp: Num = _f(0.0, "time over which the amplitude grows from 0 to full (and falls back to 0 before the "
+                        "end of a duration), s", ge=0, le=1e5)
+    duration: Optional[Num] = _f(None, "how long it shakes from its start, s (null: until the end)", gt=0, le=1e5)
+
+    @model_validator(mode="after")
+    def _ramps(self):
+        if self.duration is not None and 2 * self.ramp > self.duration:
+            raise ValueError(f"a ramp of {self.ramp} s up and {self.ramp} s down does not fit in a duration of "
+                             f"{self.duration} s")
+        return self
 
 
 class EnvironmentSpec(_Spec):
@@ -409,7 +418,9 @@ class EnvironmentSpec(_Spec):
     ground: GroundSpec = _f(GroundSpec(), "the ground plane (one fixed mass underneath)")
     friction: Optional[FrictionSpec] = _f(None, "dry friction on the ground; null: none")
     foundations: Optional[FoundationSpec] = _f(None, "masses fastened to the ground; null: none")
-    shaker: Optional[ShakerSpec] = _f(None, "a shaking table moving the ground and the foundations; null: none")
+    shaker: Optional[Union[ShakerSpec, list[ShakerSpec]]] = _f(
+        None, "a shaking table moving the ground and the foundations: one shake, or a list of shakes added "
+              "together (one after another with their own start and duration); null: none")
     pendulum: Optional[PendulumSpec] = _f(None, "the destroyer; null: none")
     collisions: CollisionSpec = _f(CollisionSpec(), "contacts between atoms (and with the bob)")
 

@@ -7,8 +7,9 @@ that the step kernel moves to ``X0 + p(t)`` at every step (no host work per step
 
 Each motion kind has a code (``KIND``) and packs its parameters into a row of numbers for the
 device table (:mod:`tcement.motion.device`); the kernels evaluate only the kinds a scene uses.
-Kinds: :class:`Sinusoid` and :class:`Samples` (a table of times and displacements, linearly
-interpolated).
+Kinds: :class:`Sinusoid`, :class:`Samples` (a table of times and displacements, linearly
+interpolated) and :class:`MotionSum` (motions added together, e.g. shakes one after another:
+``tc.Sinusoid(...) + tc.Sinusoid(...)``).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import numpy as np
 
 SINUSOID = 0
 SAMPLES = 1
+SUM = 2
 #: Numbers per motion in the device table.
 ROW = 8
 
@@ -48,13 +50,24 @@ class Motion:
         """(times (s,), displacements (s, 3)) a table motion stores on the device; none here."""
         return np.zeros(0), np.zeros((0, 3))
 
+    def parts(self) -> tuple:
+        """The motions this one adds up (itself for a single motion)."""
+        return (self,)
+
+    def __add__(self, other):
+        if not isinstance(other, Motion):
+            return NotImplemented
+        return MotionSum(self.parts() + other.parts())
+
 
 @dataclass(frozen=True)
 class Sinusoid(Motion):
     """``p(t) = r(t) * amplitude * sin(2 pi frequency (t - start) + phase)`` for ``t >= start``,
     0 before. ``r`` grows linearly from 0 to 1 over ``ramp`` seconds after ``start`` (1 at once
     when ``ramp`` is 0). amplitude: (ax, ay, az) m; frequency: Hz (> 0); phase: rad; start,
-    ramp: s (>= 0). With a phase other than 0 (or pi) and no ramp the motion jumps at ``start``;
+    ramp: s (>= 0). ``duration`` (s, > 0; None: for ever): the shaking stops ``duration`` after
+    ``start``, its amplitude falling linearly to 0 over the last ``ramp`` seconds (at most half
+    the duration). With a phase other than 0 (or pi) and no ramp the motion jumps at ``start``;
     at the end of a ramp the velocity jumps by ``amplitude * sin(2 pi frequency ramp + phase) /
     ramp`` (a kick), none when the ramp lasts a whole number of half periods (phase 0)."""
 
@@ -63,6 +76,7 @@ class Sinusoid(Motion):
     phase: float = 0.0
     start: float = 0.0
     ramp: float = 0.0
+    duration: float | None = None
 
     KIND = SINUSOID
 
@@ -78,6 +92,11 @@ class Sinusoid(Motion):
         object.__setattr__(self, "phase", _number("Sinusoid", "phase", self.phase))
         object.__setattr__(self, "start", _number("Sinusoid", "start", self.start, 0.0))
         object.__setattr__(self, "ramp", _number("Sinusoid", "ramp", self.ramp, 0.0))
+        if self.duration is not None:
+            object.__setattr__(self, "duration", _number("Sinusoid", "duration", self.duration, 0.0, strict=True))
+            if 2.0 * self.ramp > self.duration:
+                raise ValueError(f"Sinusoid: a ramp of {self.ramp} s up and down does not fit in a duration of "
+                                 f"{self.duration} s")
 
     def envelope(self, t) -> np.ndarray:
         """r(t): 0 before ``start``, then a linear growth to 1 over ``ramp`` (s)."""
@@ -85,9 +104,12 @@ class Sinusoid(Motion):
         s = t - self.start
         if self.ramp > 0:
             r = np.clip(s / self.ramp, 0.0, 1.0)
+            if self.duration is not None:
+                r = np.minimum(r, np.clip((self.duration - s) / self.ramp, 0.0, 1.0))
         else:
             r = np.ones_like(s)
-        return np.where(s >= 0, r, 0.0)
+        end = np.inf if self.duration is None else self.duration
+        return np.where((s >= 0) & (s < end), r, 0.0)
 
     def displacement(self, t) -> np.ndarray:
         t = np.asarray(t, dtype=np.float64)
@@ -98,7 +120,8 @@ class Sinusoid(Motion):
     def row(self) -> np.ndarray:
         ax, ay, az = self.amplitude
         return np.array([ax, ay, az, 2.0 * math.pi * self.frequency, self.phase, self.start,
-                         1.0 / self.ramp if self.ramp > 0 else 0.0, 0.0])
+                         1.0 / self.ramp if self.ramp > 0 else 0.0,
+                         -1.0 if self.duration is None else self.duration])
 
 
 @dataclass(frozen=True)
@@ -138,6 +161,36 @@ class Samples(Motion):
 
     def samples(self):
         return np.asarray(self.times), np.asarray(self.displacements)
+
+
+@dataclass(frozen=True)
+class MotionSum(Motion):
+    """Motions added together (``p(t) = sum of the parts' p(t)``): shakes one after another
+    (each with its own ``start`` and ``duration``) or on top of each other. Sums of sums are
+    flattened; ``a + b`` makes one."""
+
+    motions: tuple = ()
+
+    KIND = SUM
+
+    def __post_init__(self):
+        flat = []
+        for m in self.motions:
+            if not isinstance(m, Motion):
+                raise ValueError(f"MotionSum takes motions such as tc.Sinusoid(...), got {m!r}")
+            flat.extend(m.parts())
+        if not flat:
+            raise ValueError("MotionSum needs at least one motion")
+        object.__setattr__(self, "motions", tuple(flat))
+
+    def parts(self) -> tuple:
+        return self.motions
+
+    def displacement(self, t) -> np.ndarray:
+        return sum(m.displacement(t) for m in self.motions)
+
+    def row(self) -> np.ndarray:
+        raise TypeError("a MotionSum is stored as its parts")
 
 
 def as_motion(motion, what: str = "motion") -> Motion:
