@@ -298,6 +298,7 @@ class State:
         # length of each damped CSR entry at X(n-1), m (written by its own mass every step)
         self.entry_dprev = _field(fb, R, model.n_entries if model.has_damping else 1)
         nf = model.nl if model.has_fatigue else 1
+        self.has_fatigue = model.has_fatigue
         self.link_damage = ti.field(ti.i32)
         self.link_cycle = ti.Vector.field(2, dtype=R)
         fb.dense(ti.ij, (2, nf)).place(self.link_damage, self.link_cycle)
@@ -371,9 +372,9 @@ class State:
     def link_states(self, nl: int) -> np.ndarray:
         return self._read("link_state")[:nl].copy()
 
-    def damages(self, nl: int, fatigue: bool) -> np.ndarray:
+    def damages(self, nl: int) -> np.ndarray:
         """Damage of every link at step n, float64 in [0, 1] (zeros without fatigue)."""
-        if not fatigue:
+        if not self.has_fatigue:
             return np.zeros(nl)
         from .fatigue import UNIT
 

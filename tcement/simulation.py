@@ -413,7 +413,7 @@ class Simulation:
         """Fatigue damage of every link in [0, 1] (float64; 0 for links without fatigue, and
         every link when the scene has none): 1 for a link that broke by fatigue."""
         self._check_alive()
-        return self.state.damages(self.model.nl, self.model.has_fatigue)
+        return self.state.damages(self.model.nl)
 
     def cement_mask(self) -> np.ndarray:
         """Boolean mask of the cement links among all links."""

@@ -476,7 +476,7 @@ class CameraSpec(_Spec):
 
 
 #: The renderer's colour modes (tcement.render.drawing.SceneDrawing describes them).
-COLOR_MODES = ("atom", "fragment", "cement_zone", "speed", "stretch")
+COLOR_MODES = ("atom", "fragment", "cement_zone", "speed", "stretch", "damage")
 
 
 class OutputSpec(_Spec):
@@ -490,7 +490,8 @@ class OutputSpec(_Spec):
     style: Literal["lines", "solid"] = _f("lines", "rendering style: masses and lines (the paper's) or solid")
     color_by: Optional[Literal[COLOR_MODES]] = _f(
         None, "colours: atom, fragment, cement_zone (each mass the zone of its most stretched cement link), "
-              "speed or stretch (links by their strain); default fragment in the solid style, atom in lines")
+              "speed, stretch (links by their strain) or damage (cement by its fatigue damage, 0 to 1); default "
+              "fragment in the solid style, atom in lines")
     frames: Bool = _f(True, "write frames/frame_00000.png ...")
     video: Bool = _f(True, "write <name>.mp4")
     plots: Bool = _f(True, "write plots/*.png from the metrics")

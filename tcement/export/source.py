@@ -90,10 +90,12 @@ class Trajectory:
 
     def frame(self, k: int) -> dict:
         """positions and velocities ((N, 3) float32, m and m/s), fragment of each atom ((A,)
-        int32), time (s since release) and step of frame ``k``."""
+        int32), fatigue damage of each link ((L,) float32, 0 to 1), time (s since release) and
+        step of frame ``k``."""
         g = self._file["frames"]
+        damage = g["damage"][k] if "damage" in g else np.zeros(len(self.pairs), np.float32)
         return {"positions": g["positions"][k], "velocities": g["velocities"][k], "fragment": g["fragment"][k],
-                "time": float(self.time[k]), "step": int(self.step[k])}
+                "damage": damage, "time": float(self.time[k]), "step": int(self.step[k])}
 
     def fragment_of_mass(self, frag_of_atom: np.ndarray) -> np.ndarray:
         """(N,) fragment id of each mass from the (A,) fragment of each atom (-1: support)."""

@@ -5,8 +5,8 @@ Each ``.vtp``: the points are the masses (the ground's hidden mass left out), th
 intact at that frame (atom links, pendulum rod, unbroken cement). Point data: ``mass_id`` (index in
 trajectory.h5), ``atom``, ``fragment`` (-1: support), ``speed`` (m/s), ``velocity`` (m/s). Cell
 data: ``link_type`` (0 visco-elastic, 1 buffer, 2 visco-elastic buffer, 3 cement),
-``cement_zone`` (1 compression, 2 cohesion, 3 repulsion at that frame; 0 for other links) and
-``cement_level``. Times in the ``.pvd`` are seconds since the release.
+``cement_zone`` (1 compression, 2 cohesion, 3 repulsion at that frame; 0 for other links),
+``cement_level`` and ``damage`` (fatigue damage of the link at that frame, 0 to 1). Times in the ``.pvd`` are seconds since the release.
 """
 
 from __future__ import annotations
@@ -79,6 +79,7 @@ def write_vtk(traj, frames, folder) -> None:
         c.AddArray(arr(traj.link_type[links].astype(np.int32), "link_type"))
         c.AddArray(arr(_zone(traj, x.astype(np.float64), links), "cement_zone"))
         c.AddArray(arr(traj.link_level[links].astype(np.int32), "cement_level"))
+        c.AddArray(arr(np.asarray(fr["damage"], np.float32)[links], "damage"))
         name = f"{traj.name}_{int(k):05d}.vtp"
         w = vtkXMLPolyDataWriter()
         w.SetFileName(str(folder / name))

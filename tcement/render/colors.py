@@ -80,12 +80,31 @@ STRAIN_SHORTER = np.array([0.10, 0.30, 0.95])  # "stretch" mode, fully compresse
 STRAIN_LONGER = np.array([0.95, 0.12, 0.10])  # "stretch" mode, fully stretched
 
 
+#: "damage" mode: fatigue damage 0 (neutral grey) to 1 (worn out: red), through yellow and orange.
+DAMAGE_SCALE = np.array([
+    NEUTRAL_COLOR,
+    [0.98, 0.86, 0.20],
+    [0.96, 0.50, 0.10],
+    [0.85, 0.08, 0.08],
+])
+
+
+def scale_colors(s, scale) -> np.ndarray:
+    """(n, 3) colours of values ``s`` in [0, 1] (clipped), linearly along the colours ``scale``."""
+    s = np.clip(np.asarray(s, dtype=np.float64).reshape(-1), 0.0, 1.0) * (len(scale) - 1)
+    k = np.minimum(s.astype(np.int64), len(scale) - 2)
+    w = (s - k)[:, None]
+    return (1.0 - w) * scale[k] + w * scale[k + 1]
+
+
 def speed_colors(s) -> np.ndarray:
     """(n, 3) colours of values ``s`` in [0, 1] (clipped) on :data:`SPEED_SCALE`."""
-    s = np.clip(np.asarray(s, dtype=np.float64).reshape(-1), 0.0, 1.0) * (len(SPEED_SCALE) - 1)
-    k = np.minimum(s.astype(np.int64), len(SPEED_SCALE) - 2)
-    w = (s - k)[:, None]
-    return (1.0 - w) * SPEED_SCALE[k] + w * SPEED_SCALE[k + 1]
+    return scale_colors(s, SPEED_SCALE)
+
+
+def damage_colors(dmg) -> np.ndarray:
+    """(n, 3) colours of fatigue damages in [0, 1] on :data:`DAMAGE_SCALE`."""
+    return scale_colors(dmg, DAMAGE_SCALE)
 
 
 def strain_colors(e) -> np.ndarray:

@@ -81,6 +81,16 @@ def _read_link_states(source, nl: int) -> np.ndarray:
     return np.zeros(nl, dtype=np.int32)
 
 
+def _read_damages(source, nl: int) -> np.ndarray:
+    """Fatigue damage of every link (zeros when the source has none)."""
+    if hasattr(source, "damages"):
+        return np.asarray(source.damages(), dtype=np.float64)[:nl]
+    state = getattr(source, "state", source)
+    if hasattr(state, "damages"):
+        return np.asarray(state.damages(nl), dtype=np.float64)
+    return np.zeros(nl)
+
+
 def _index_list(value, n: int) -> np.ndarray:
     if value is None:
         return np.zeros(0, dtype=np.int64)
@@ -172,7 +182,10 @@ class SceneDrawing:
       sqrt(2 g h), at least 0.1 m/s), so slow motion stays visible;
     * "stretch": links by their strain since the drawing was built (blue shorter, red longer;
       signed square root, full at :data:`STRETCH_ATOM_FULL` for atom links and at the break
-      strain for cement links), masses by the mean strain of their atom links.
+      strain for cement links), masses by the mean strain of their atom links;
+    * "damage": cement links by their fatigue damage (grey 0, yellow, orange, red 1; see
+      :mod:`tcement.fatigue`), masses by the largest damage of their intact cement links (grey
+      without one), so the worn joints show before they break.
     """
 
     def __init__(self, sim, width: int = 1280, height: int = 720, style: str = "lines", camera=None, *,
@@ -430,7 +443,8 @@ class SceneDrawing:
                 "fragment": "fragment colours; cement: zone 1 blue, 2 green, 3 red",
                 "cement_zone": "zone of the most stretched cement link",
                 "speed": f"speed: dark 0 to yellow {self.speed_full:.3g} m/s (sqrt scale)",
-                "stretch": f"strain: blue shorter, red longer (full {100 * STRETCH_ATOM_FULL:g} %)"}[self._color_by]
+                "stretch": f"strain: blue shorter, red longer (full {100 * STRETCH_ATOM_FULL:g} %)",
+                "damage": "fatigue damage: grey 0, yellow, orange, red 1 (worn out)"}[self._color_by]
 
     def _alloc_fields(self) -> None:
         """GGUI vertex buffers in its own layout, made once and refilled from numpy every frame,
@@ -527,7 +541,7 @@ class SceneDrawing:
     # ------------------------------------------------------------------ colour modes, per frame
     def _mode_colors(self, src, x, ls):
         """(mass colours (n, 3), atom-link colours (l, 3) or None, cement colours (c, 3) or None)
-        of the "cement_zone", "speed" and "stretch" modes."""
+        of the "cement_zone", "speed", "stretch" and "damage" modes."""
         n = self.n
         mode = self._color_by
         neutral = np.broadcast_to(C.NEUTRAL_COLOR, (n, 3))
@@ -536,6 +550,22 @@ class SceneDrawing:
             sp = np.linalg.norm(v, axis=1)
             sp[self._fixed] = 0.0
             return C.speed_colors(np.sqrt(np.clip(sp / self.speed_full, 0.0, 1.0))), None, None
+        if mode == "damage":
+            cols = np.array(neutral)
+            cl = self._cement_links
+            if not len(cl):
+                return cols, None, None
+            dmg = _read_damages(src, self.nl)[cl]
+            intact = np.nonzero(ls[cl] == 0)[0]
+            if len(intact):
+                p = self._pairs[cl[intact]]
+                worst = np.zeros(n)
+                np.maximum.at(worst, p[:, 0], dmg[intact])
+                np.maximum.at(worst, p[:, 1], dmg[intact])
+                has = np.zeros(n, bool)
+                has[p.reshape(-1)] = True
+                cols[has] = C.damage_colors(worst[has])
+            return cols, None, C.damage_colors(dmg)
         if mode == "cement_zone":
             cols = np.array(neutral)
             cl = self._cement_links
@@ -619,7 +649,7 @@ class SceneDrawing:
                 raise ValueError(f"link_states must have shape ({self.nl},), got {ls.shape}")
         explicit = mass_colors is not None or fragment_of_atom is not None or fragments is not None
         atom_link_colors = cement_col = None
-        if not explicit and self._color_by in ("cement_zone", "speed", "stretch"):
+        if not explicit and self._color_by in ("cement_zone", "speed", "stretch", "damage"):
             colors, atom_link_colors, cement_col = self._mode_colors(src, x, ls)
         else:
             if fragments is None and self._color_by == "fragment" and not explicit and hasattr(src, "fragments"):

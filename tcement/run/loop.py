@@ -287,12 +287,13 @@ def _execute_with(cfg, out: Path, plan: dict, progress, log, checkpoint, startup
         b["atom_i"] = int(atom[b["mass_i"]])
         b["atom_j"] = int(atom[b["mass_j"]])
     _atomic_write(out / "breaks.csv", _csv_text(breaks, ["step", "t", "link", "mass_i", "mass_j", "atom_i",
-                                                         "atom_j", "level", "x", "y", "z"]))
+                                                         "atom_j", "level", "x", "y", "z", "cause"]))
     _atomic_write(out / "metrics.csv", _csv_text(rows, METRIC_COLUMNS))
     final = sim.get_state()
     final["positions"] = sim.positions()
     final["previous_positions"] = sim.previous_positions()
     final["time"] = np.array(sim.time)
+    final["damage"] = sim.damages()
     _save_npz(out / "state_final.npz", final)
     T.add("outputs", time.perf_counter() - t_out)
     if want_plots:

@@ -14,7 +14,8 @@ IMPACT_WINDOW = 0.1
 
 METRIC_COLUMNS = ["frame", "t", "kinetic", "potential", "total", "broken_links", "fragments", "attached_atoms",
                   "grounded_fragments", "airborne_fragments", "max_speed", "bob_contact", "main_fragment_atoms",
-                  "main_yaw_deg", "main_slide_m", "main_height_m", "foundation_displacement_m"]
+                  "main_yaw_deg", "main_slide_m", "main_height_m", "foundation_displacement_m", "max_damage",
+                  "mean_damage"]
 
 
 
@@ -38,6 +39,7 @@ class Tracker:
         m = sim.model.np
         self.atom = np.asarray(m["atom"], dtype=np.int64)
         self.fixed = np.asarray(m["fixed"], dtype=bool)
+        self.cement = np.asarray(sim.cement_mask(), dtype=bool)  # the links whose damage metrics.csv sums up
         sup = sim.support_atoms()
         self.atoms = np.array(sorted(set(np.unique(self.atom).tolist()) - set(sup)), dtype=np.int64)
         self.atom_index = {int(a): k for k, a in enumerate(self.atoms)}
@@ -193,6 +195,7 @@ class Tracker:
         fd = 0.0
         if len(self.found_masses):
             fd = float(np.linalg.norm(x[self.found_masses] - self.x0[self.found_masses], axis=1).max())
+        dmg = sim.damages()[self.cement]
         e = sim.energy()
         self.times.append(t)
         self.own_grounded.append(aon)
@@ -207,6 +210,7 @@ class Tracker:
             "max_speed": float(sp[self.mobile_mask].max()) if self.mobile_mask.any() else 0.0,
             "bob_contact": bob_contact, "main_fragment_atoms": len(main), "main_yaw_deg": yaw,
             "main_slide_m": slide, "main_height_m": height, "foundation_displacement_m": fd,
+            "max_damage": float(dmg.max()) if len(dmg) else 0.0, "mean_damage": float(dmg.mean()) if len(dmg) else 0.0,
         }
         self.last = {"frags": frags, "att": att, "main": main}
         self.last_x, self.last_v = x, v  # read by the trajectory writer (no second copy from the device)
@@ -280,5 +284,9 @@ class Tracker:
         out["max_abs_main_yaw_deg"] = float(max(abs(r["main_yaw_deg"]) for r in rows))
         out["foundation_max_displacement_m"] = float(max(r["foundation_displacement_m"] for r in rows))
         out["fragments_max"] = int(max(r["fragments"] for r in rows))
+        apart = [r["t"] for r in rows if r["fragments"] > 1]
+        out["t_collapse"] = float(apart[0]) if apart else None  # first frame with more than one fragment
+        out["max_damage_final"] = last["max_damage"]
+        out["mean_damage_final"] = last["mean_damage"]
         return out
 

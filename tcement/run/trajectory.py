@@ -28,6 +28,8 @@ Layout (version 1; lengths m, times s, masses kg; z up). N masses, A atoms, L li
     /frames/fragment       (F,A) int32    fragment of each atom at the frame (fragments numbered 0..
                                           in order of their lowest atom id, as summary.json); -1:
                                           a support atom
+    /frames/damage         (F,L) float32  fatigue damage of each link at the frame, 0 to 1 (zeros
+                                          without fatigue; absent in files of earlier tcement)
     /environment           attrs: ground_height (m; absent without ground), ground_radius (m, -1:
                            each mass's contact radius), pendulum_pivot, pendulum_bob (mass
                            indices, -1 without pendulum), bob_radius (m)
@@ -53,6 +55,8 @@ TRAJECTORY_VERSION = 1
 #: gzip level of the per-frame arrays (1: the fastest; with the shuffle filter the hexa wall's
 #: float32 positions and velocities shrink by about 1.2x, any gzip reader opens them).
 GZIP_LEVEL = 1
+#: The per-frame datasets (grown together, one row a frame).
+FRAME_DATASETS = ("time", "step", "positions", "velocities", "fragment", "damage")
 
 
 class TrajectoryError(ValueError):
@@ -155,6 +159,8 @@ class TrajectoryWriter:
                                  chunks=(1, max(n, 1), 3), **ck)
             g.create_dataset("fragment", shape=(0, len(ids)), maxshape=(None, len(ids)), dtype=np.int32,
                              chunks=(1, max(len(ids), 1)), **ck)
+            g.create_dataset("damage", shape=(0, nl), maxshape=(None, nl), dtype=np.float32,
+                             chunks=(1, max(nl, 1)), **ck)
             e = f.create_group("environment").attrs
             gr = getattr(b, "ground", None)
             if gr is not None:
@@ -184,7 +190,7 @@ class TrajectoryWriter:
                                   "again with --force") from None
         try:
             g = f["frames"]
-            names = ("time", "step", "positions", "velocities", "fragment")
+            names = tuple(nm for nm in FRAME_DATASETS if nm in g)  # files of older versions lack "damage"
             # frames on disk: n_frames, unless a dataset holds fewer (a file cut or copied short)
             have = min(int(f.attrs.get("n_frames", -1)), *(g[nm].shape[0] for nm in names))
             n = int(sim.mass_count)
@@ -229,13 +235,16 @@ class TrajectoryWriter:
                 c = self.atom_col.get(int(a))
                 if c is not None:
                     label[c] = i
-        for nm in ("time", "step", "positions", "velocities", "fragment"):
-            g[nm].resize(k + 1, axis=0)
+        for nm in FRAME_DATASETS:
+            if nm in g:
+                g[nm].resize(k + 1, axis=0)
         g["time"][k] = float(t)
         g["step"][k] = int(step)
         g["positions"][k] = np.asarray(x, dtype=np.float32)
         g["velocities"][k] = np.asarray(v, dtype=np.float32)
         g["fragment"][k] = label
+        if "damage" in g:
+            g["damage"][k] = np.asarray(self.sim.damages(), dtype=np.float32)
         if broken != self._breaks_seen:
             self._write_breaks()
             self._breaks_seen = broken
