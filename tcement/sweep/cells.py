@@ -23,7 +23,7 @@ __all__ = ["run_cell", "outcome_class", "CellTimeout", "METRICS", "OUTCOMES", "S
 
 #: Result columns taken from the run's summary.json.
 METRICS = ("fragments_final", "fragments_max", "fragments_after_impact", "broken_links", "t_first_break",
-           "t_impact", "steps")
+           "t_impact", "t_collapse", "max_damage_final", "steps")
 
 
 class CellTimeout(Exception):

@@ -230,7 +230,10 @@ def _run_cells(client, spec, todo, out, recs, cell_timeout, progress, run_cell, 
 def _finish(out: Path, spec, recs, results, plots, log, t0):
     df = results.table(spec, recs)
     results.write(df, out)
-    for name, fn in (("phase.png", plots.phase), ("contact_sheet.png", plots.contact_sheet)):
+    from .collapse import collapse_map
+
+    for name, fn in (("phase.png", plots.phase), ("contact_sheet.png", plots.contact_sheet),
+                     ("collapse.png", collapse_map)):
         try:
             fn(df, spec, out)
         except Exception as e:  # a plot never loses the table

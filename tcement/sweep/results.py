@@ -4,8 +4,10 @@
 Columns: ``cell`` (the id naming ``cells/<id>/``), one column per varied key named as written
 (``cement.stiffness``), ``status`` (ok, failed, timeout, lost), ``outcome`` (resists: 1 fragment,
 breaks_in_two: 2, breaks_in_three: 3, shatters: more than 3), ``fragments_final``,
-``fragments_max``, ``fragments_after_impact``, ``broken_links``, ``t_first_break`` and
-``t_impact`` (s after the release), ``steps``, ``wall_time_s`` (the cell on its worker),
+``fragments_max``, ``fragments_after_impact``, ``broken_links``, ``t_first_break``, ``t_impact``
+and ``t_collapse`` (s after the release; ``t_collapse``: the first frame with more than one
+fragment, empty when the object stayed whole), ``max_damage_final`` (the most worn link's fatigue
+damage at the end, 0 to 1), ``steps``, ``wall_time_s`` (the cell on its worker),
 ``worker`` (its address), ``error`` (one line) and ``config_hash``. Cells not run yet (a sweep
 stopped by Ctrl-C) have no row.
 """
@@ -21,9 +23,10 @@ import pandas as pd
 __all__ = ["table", "write", "read", "RESULT_COLUMNS"]
 
 RESULT_COLUMNS = ["status", "outcome", "fragments_final", "fragments_max", "fragments_after_impact", "broken_links",
-                  "t_first_break", "t_impact", "steps", "wall_time_s", "worker", "error", "config_hash"]
+                  "t_first_break", "t_impact", "t_collapse", "max_damage_final", "steps", "wall_time_s", "worker",
+                  "error", "config_hash"]
 _INTS = ("fragments_final", "fragments_max", "fragments_after_impact", "broken_links", "steps")
-_FLOATS = ("t_first_break", "t_impact", "wall_time_s")
+_FLOATS = ("t_first_break", "t_impact", "t_collapse", "max_damage_final", "wall_time_s")
 _STRS = ("status", "outcome", "worker", "error", "config_hash")
 
 
