@@ -119,10 +119,10 @@ def test_two_blocks_of_cycles_fail_where_miners_rule_says(order):
 
 
 def test_wiggles_under_the_hysteresis_never_count():
-    """A link held at f = 0.6 that jitters by 0.01 in four steps (under the hysteresis 0.02):
-    no cycle is counted; a jitter of 0.05 counts one small cycle per period, worth the
-    difference of the law across it (not a cycle from rest to its peak)."""
-    law = tc.Fatigue(exponent=8.0, endurance=0.5, hysteresis=0.02)
+    """A link held at f = 0.6 that jitters by 0.01 in four steps (under the hysteresis 0.02)
+    counts no cycle in a thousand periods; a jitter of 0.05 counts one small cycle per period,
+    worth the difference of the law across it (not a cycle from rest to its peak)."""
+    law = tc.Fatigue(exponent=2.0, endurance=0.1, hysteresis=0.02)
     b = tc.SceneBuilder(gravity=(0, 0, 0))
     steps_per_cycle = 4
     dt = 1e-4
@@ -130,14 +130,17 @@ def test_wiggles_under_the_hysteresis_never_count():
     quiet = add_pair(b, 0.0, (D0 + stretch(0.6), tc.Sinusoid(amplitude=(stretch(0.005), 0, 0), frequency=freq)),
                      law)  # 0.595 .. 0.605
     loud = add_pair(b, 0.1, (D0 + stretch(0.6), tc.Sinusoid(amplitude=(stretch(0.025), 0, 0), frequency=freq)),
-                    law)
+                    law)  # 0.575 .. 0.625
     sim = b.finalize(dt=dt, execution="serial", threads=1)
-    sim.step(1000 * steps_per_cycle)
-    dmg = sim.damages()
-    assert dmg[quiet] == 0.0
+    sim.step(10 * steps_per_cycle)
     phi = law.damage_per_cycle
-    per_cycle = float(phi(0.625) - phi(0.575))  # peak and valley of the sampled sine
-    assert dmg[loud] == pytest.approx(1000 * per_cycle, rel=0.02)
+    # peaks and valleys of the sampled sine; the first rise from 0.6 counts from the valley 0
+    per_cycle = float(phi(0.625) - phi(0.575))
+    expect = 9 * per_cycle + float(phi(0.625))
+    assert sim.damages()[loud] == pytest.approx(expect, rel=0.02)
+    assert expect < 1.0 < 10 * float(phi(0.625))  # cycles from rest to 0.625 would have broken it
+    sim.step(990 * steps_per_cycle)
+    assert sim.damages()[quiet] == 0.0
 
 
 def test_a_stretch_past_free_is_the_overload_break_of_today():
