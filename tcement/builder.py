@@ -319,19 +319,27 @@ class SceneBuilder:
         self.ground = g
         return gid
 
+    def _mass_ids(self, mass_ids, what: str) -> np.ndarray:
+        ids = np.asarray(mass_ids, dtype=np.int64).reshape(-1)
+        if ids.size and (ids.min() < 0 or ids.max() >= self._n):
+            raise ValueError(f"{what}: mass ids must be in 0..{self._n - 1}")
+        return ids
+
+    def _hold(self, ids) -> None:
+        """Make masses fixed, at rest."""
+        fx = self.fixed()
+        fx[ids] = True
+        self._fixed = [fx]
+        vel = self.velocities()
+        vel[ids] = 0.0
+        self._vel = [vel]
+
     def fasten(self, mass_ids, stiffness: float | None = None, damping: float = 0.0) -> None:
         """Fasten masses to the ground (foundations). ``stiffness=None``: held fixed; else a
         visco-elastic link (N/m, N*s/m) from each mass to its current position on the ground."""
-        ids = np.asarray(mass_ids, dtype=np.int64).reshape(-1)
-        if ids.size and (ids.min() < 0 or ids.max() >= self._n):
-            raise ValueError(f"fasten: mass ids must be in 0..{self._n - 1}")
+        ids = self._mass_ids(mass_ids, "fasten")
         if stiffness is None:
-            fx = self.fixed()
-            fx[ids] = True
-            self._fixed = [fx]
-            vel = self.velocities()
-            vel[ids] = 0.0
-            self._vel = [vel]
+            self._hold(ids)
         else:
             k = float(stiffness)
             z = float(damping)
@@ -348,19 +356,12 @@ class SceneBuilder:
         from .motion import as_motion
 
         motion = as_motion(motion)
-        ids = np.unique(np.asarray(mass_ids, dtype=np.int64).reshape(-1))
-        if ids.size and (ids.min() < 0 or ids.max() >= self._n):
-            raise ValueError(f"drive: mass ids must be in 0..{self._n - 1}")
+        ids = np.unique(self._mass_ids(mass_ids, "drive"))
         taken = set().union(*(set(i.tolist()) for i, _ in self.drives)) if self.drives else set()
         again = sorted(taken & set(ids.tolist()))
         if again:
             raise ValueError(f"drive: mass {again[0]} is already driven")
-        fx = self.fixed()
-        fx[ids] = True
-        self._fixed = [fx]
-        vel = self.velocities()
-        vel[ids] = 0.0
-        self._vel = [vel]
+        self._hold(ids)
         pos = self.positions()
         for i in ids.tolist():
             self._drive_origin.setdefault(int(i), pos[i].copy())

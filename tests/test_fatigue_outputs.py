@@ -76,8 +76,9 @@ def test_trajectory_and_vtk_carry_the_damage_of_each_frame(run_dir, tmp_path):
     with open_trajectory(run_dir) as traj:
         write_vtk(traj, range(traj.n_frames), tmp_path)
     worn = [k for k in range(len(step)) if 0 < dmg[k].max() < 1]
-    assert worn
-    for k in (0, worn[0], len(step) - 1):
+    cracked = [k for k in range(len(step)) if 0 < ((break_step >= 0) & (break_step <= step[k])).sum() < 4]
+    assert worn and cracked  # worn and whole; two links broken, two still holding
+    for k in (0, worn[0], cracked[0], len(step) - 1):
         r = vtkXMLPolyDataReader()
         r.SetFileName(str(tmp_path / f"{traj.name}_{k:05d}.vtp"))
         r.Update()

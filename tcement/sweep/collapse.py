@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .plots import _axis, _plt, _save
+from .plots import _axis, _plt, _save, _scales
 
 __all__ = ["collapse_map"]
 
@@ -52,10 +52,7 @@ def collapse_map(df, spec, out) -> Path | None:
             ax.scatter(x[stood], np.full(stood.sum(), hi), marker="^", s=70, color="tab:blue", zorder=3,
                        label="stands to the end")
             ax.legend(fontsize=8)
-        if log:
-            ax.set_xscale("log")
-        if cats:
-            ax.set_xticks(range(len(cats)), cats)
+        _scales(ax, log, False, cats)
         ax.set_xlabel(k)
         ax.set_ylabel("time to collapse, s after the release")
     else:
@@ -97,14 +94,7 @@ def collapse_map(df, spec, out) -> Path | None:
                 label, colour = str(df["status"].iloc[i]), "black"
                 ax.scatter(x[i], y[i], marker="x", s=70, color="k", zorder=3)
             ax.annotate(label, (x[i], y[i]), ha="center", va="center", fontsize=8, color=colour, zorder=4)
-        if logx:
-            ax.set_xscale("log")
-        if logy:
-            ax.set_yscale("log")
-        if catx:
-            ax.set_xticks(range(len(catx)), catx)
-        if caty:
-            ax.set_yticks(range(len(caty)), caty)
+        _scales(ax, logx, logy, catx, caty)
         ax.set_xlabel(kx)
         ax.set_ylabel(ky)
         sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)

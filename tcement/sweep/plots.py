@@ -54,6 +54,18 @@ def _label(key, v) -> str:
     return f"{key.split('.')[-1]}={v}"
 
 
+def _scales(ax, logx=False, logy=False, catx=None, caty=None) -> None:
+    """Log scales and category ticks of the axes, as :func:`_axis` found them."""
+    if logx:
+        ax.set_xscale("log")
+    if logy:
+        ax.set_yscale("log")
+    if catx:
+        ax.set_xticks(range(len(catx)), catx)
+    if caty:
+        ax.set_yticks(range(len(caty)), caty)
+
+
 def _save(fig, path: Path) -> None:
     tmp = path.with_name(f".{path.stem}.tmp.png")
     fig.savefig(tmp, dpi=110)
@@ -82,10 +94,7 @@ def phase(df, spec, out) -> Path | None:
                 ax.scatter(x[i], y[i], s=60, color=CLASS_COLORS.get(cls[i], "k"), edgecolor="k", zorder=3)
             else:
                 ax.scatter(x[i], 0, marker="x", s=60, color="k", zorder=3)
-        if log:
-            ax.set_xscale("log")
-        if cats:
-            ax.set_xticks(range(len(cats)), cats)
+        _scales(ax, log, False, cats)
         ax.set_xlabel(k)
         ax.set_ylabel("fragments at the end")
     else:
@@ -132,14 +141,7 @@ def phase(df, spec, out) -> Path | None:
                 ax.annotate(label, (pt[kx], pt[ky]), textcoords="offset points", xytext=(9, -12), fontsize=8,
                             fontweight="bold", zorder=6,
                             bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.5", alpha=0.85))
-        if logx:
-            ax.set_xscale("log")
-        if logy:
-            ax.set_yscale("log")
-        if catx:
-            ax.set_xticks(range(len(catx)), catx)
-        if caty:
-            ax.set_yticks(range(len(caty)), caty)
+        _scales(ax, logx, logy, catx, caty)
         ax.set_xlabel(kx)
         ax.set_ylabel(ky)
     from matplotlib.lines import Line2D
