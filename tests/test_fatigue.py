@@ -189,3 +189,24 @@ def test_without_fatigue_nothing_changes():
     assert dmg.max() < 1.0
     assert np.array_equal(tired.positions(), x_plain)
     assert np.array_equal(plain.damages(), np.zeros(plain.link_count))
+
+
+def test_a_snapshot_carries_the_damage_and_the_cycle_counter():
+    """get_state/set_state (checkpoints, --resume) continue a tiring run bit for bit: the
+    damage and the counter's valley, peak and direction are part of the state."""
+    law = tc.Fatigue(exponent=4.0, endurance=0.0, hysteresis=0.01)
+    a = cantilever(law)
+    a.step(250)  # mid-swing: the counter holds a running peak
+    snap = a.get_state()
+    a.step(350)
+    b = cantilever(law)
+    b.set_state(snap)
+    b.step(350)
+    assert np.array_equal(a.positions(), b.positions())
+    assert np.array_equal(a.damages(), b.damages()) and a.damages().max() > 0.01
+    c = cantilever(law)  # without the counter's fields the continuation differs
+    partial = {k: v for k, v in snap.items()}
+    partial["link_cycle"] = np.zeros_like(snap["link_cycle"])
+    c.set_state(partial)
+    c.step(350)
+    assert not np.array_equal(a.damages(), c.damages())
