@@ -71,11 +71,14 @@ def test_a_2x2_grid_runs_every_cell_then_a_rerun_skips_them(tiny, tmp_path, clie
     # cemented, the two cubes are one fragment; without cement, two
     assert df["outcome"].tolist() == ["resists", "resists", "breaks_in_two", "breaks_in_two"]
     assert df["fragments_final"].tolist() == [1, 1, 2, 2]
+    # time to collapse: never for the cemented pair; at the release (first frame) without cement
+    assert df["t_collapse"].isna().tolist() == [True, True, False, False]
+    assert df["t_collapse"].tolist()[2:] == [0.0, 0.0]
     assert (df["steps"].to_numpy() > 0).all()
     # the table is results.csv, and results.parquet holds the same rows
     pd.testing.assert_frame_equal(df, pd.read_csv(out / "results.csv"), check_dtype=False)
     pd.testing.assert_frame_equal(_plain(df), _plain(pd.read_parquet(out / "results.parquet")), check_dtype=False)
-    for name in ("sweep.resolved.yaml", "phase.png", "contact_sheet.png"):
+    for name in ("sweep.resolved.yaml", "phase.png", "contact_sheet.png", "collapse.png"):
         assert (out / name).stat().st_size > 0, name
     for cid in df["cell"]:
         files = {p.name for p in (out / "cells" / cid).iterdir()}

@@ -4,8 +4,8 @@ Time to collapse is the results table's ``t_collapse``: the first frame (s after
 at which the object is in more than one fragment. Over the first two varied keys, each cell is
 a tile coloured by its time to collapse (a grid sweep: the tiles of the grid; otherwise a
 marker per cell), labelled with it; a cell that stayed whole to the end is drawn as "stands"
-(hatched), a cell that failed as a cross. One varied key: the
-time to collapse against it.
+(light blue), a cell that failed as a cross; the sweep's ``marks`` are labelled stars. One
+varied key: the time to collapse against it.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .plots import _axis, _plt, _save, _scales
+from .plots import _axis, _marks, _plt, _save, _scales
 
 __all__ = ["collapse_map"]
 
@@ -79,11 +79,11 @@ def collapse_map(df, spec, out) -> Path | None:
             ex, ey = edges(ux, logx), edges(uy, logy)
             ax.pcolormesh(ex, ey, np.ma.masked_invalid(img), cmap=cmap, norm=norm, shading="flat", zorder=0)
             ax.pcolormesh(ex, ey, np.ma.masked_where(~mask, np.ones_like(img)), cmap="Blues", vmin=0, vmax=4,
-                          shading="flat", hatch="//", zorder=0)
+                          shading="flat", zorder=0)
         else:
             ax.scatter(x[broke], y[broke], c=t[broke], cmap=cmap, norm=norm, s=260, marker="s", edgecolor="k",
                        zorder=2)
-            ax.scatter(x[stood], y[stood], s=260, marker="s", facecolor="#cfe0f3", edgecolor="k", hatch="//",
+            ax.scatter(x[stood], y[stood], s=260, marker="s", facecolor="#cfe0f3", edgecolor="k",
                        zorder=2)
         for i in range(len(df)):
             if broke[i]:
@@ -94,6 +94,7 @@ def collapse_map(df, spec, out) -> Path | None:
                 label, colour = str(df["status"].iloc[i]), "black"
                 ax.scatter(x[i], y[i], marker="x", s=70, color="k", zorder=3)
             ax.annotate(label, (x[i], y[i]), ha="center", va="center", fontsize=8, color=colour, zorder=4)
+        _marks(ax, spec, kx, ky)
         _scales(ax, logx, logy, catx, caty)
         ax.set_xlabel(kx)
         ax.set_ylabel(ky)

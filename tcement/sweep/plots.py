@@ -66,6 +66,16 @@ def _scales(ax, logx=False, logy=False, catx=None, caty=None) -> None:
         ax.set_yticks(range(len(caty)), caty)
 
 
+def _marks(ax, spec, kx, ky) -> None:
+    """The sweep's ``marks`` that give both keys, as labelled stars."""
+    for label, pt in (spec.marks or {}).items():
+        if kx in pt and ky in pt:
+            ax.scatter(pt[kx], pt[ky], marker="*", s=520, facecolor="none", edgecolor="k", linewidth=1.3, zorder=5)
+            ax.annotate(label, (pt[kx], pt[ky]), textcoords="offset points", xytext=(9, -12), fontsize=8,
+                        fontweight="bold", zorder=6,
+                        bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.5", alpha=0.85))
+
+
 def _save(fig, path: Path) -> None:
     tmp = path.with_name(f".{path.stem}.tmp.png")
     fig.savefig(tmp, dpi=110)
@@ -135,12 +145,7 @@ def phase(df, spec, out) -> Path | None:
                 ax.scatter(x[i], y[i], marker="x", s=70, color="k", zorder=3)
                 ax.annotate(str(df["status"].iloc[i]), (x[i], y[i]), textcoords="offset points", xytext=(6, 5),
                             fontsize=7, zorder=4)
-        for label, pt in (spec.marks or {}).items():
-            if kx in pt and ky in pt:
-                ax.scatter(pt[kx], pt[ky], marker="*", s=520, facecolor="none", edgecolor="k", linewidth=1.3, zorder=5)
-                ax.annotate(label, (pt[kx], pt[ky]), textcoords="offset points", xytext=(9, -12), fontsize=8,
-                            fontweight="bold", zorder=6,
-                            bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.5", alpha=0.85))
+        _marks(ax, spec, kx, ky)
         _scales(ax, logx, logy, catx, caty)
         ax.set_xlabel(kx)
         ax.set_ylabel(ky)
