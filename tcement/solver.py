@@ -345,7 +345,7 @@ class Solver:
                     bc = (b0 + s) % 2
                     bn = 1 - bc
                     if ti.static(has_env):
-                        prestep(bc, True, s)
+                        prestep(bc, True, s, step0 + s)
                     if halted():
                         break
                     for i in range(n):
@@ -364,7 +364,7 @@ class Solver:
                 for s in ti.static(range(fused)):
                     bc, bn = (b0 + s) % 2, (b0 + s + 1) % 2
                     if ti.static(has_env):
-                        prestep(bc, s < count and going(step0 + s), s)
+                        prestep(bc, s < count and going(step0 + s), s, step0 + s)
                     for i in range(n):
                         if s < count and not halted() and going(step0 + s):
                             mass_step(i, bc, bn, step0 + s)

@@ -61,8 +61,9 @@ class Environment:
     def make_funcs(self, serial_rebuild: bool):
         """(prestep, env_force, env_finish) Taichi funcs for the solver:
 
-        ``prestep(bc, active, sidx)`` before a step's forces (``active``: the step runs; ``sidx``
-        its index in the launch) (the contact lists' rebuild when one is due);
+        ``prestep(bc, active, sidx, step)`` before the forces of step ``step`` (``active``: it
+        runs; ``sidx`` its index in the launch): where a shaking ground is this step, and the
+        contact lists' rebuild when one is due;
         ``env_force(i, xi, di, bc, step) -> (fx, fy, fz, f_normal)`` N on mass i from its X(n)
         and D(n) = X(n) - X(n-1);
         ``env_finish(i, xi, dnew, fn, T2, step) -> dnew``: dry friction on the predicted
@@ -79,8 +80,14 @@ class Environment:
         else:
             rebuild = contact_force = check_moved = None
 
+        shaken = self.supports.shaker >= 0
+        shake_update = self.supports.make_shaker_update() if shaken else None
+
         @ti.func
-        def prestep(bc, active, sidx):
+        def prestep(bc, active, sidx, step):
+            if ti.static(shaken):
+                if active:
+                    shake_update(step)
             if ti.static(has_contacts):
                 rebuild(bc, active, sidx)
 

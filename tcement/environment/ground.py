@@ -45,6 +45,9 @@ class Supports:
         self.anchor_z = _field(fb, R, m)
         self.anchor_pos = _field(fb, R, m, 3)
         self.params = _field(fb, R, 8)  # height, k, z, mu_s, mu_k, 1/dt
+        # a shaking ground this step (written once a step by make_shaker_update): p(t(n)),
+        # p(t(n)) - p(t(n-1)) and p(t(n+1)) - p(t(n)), m
+        self.shake_now = _field(fb, R, 3, 3)
         self._tree = fb.finalize()
         self._upload = None
         self.refill(builder, dt, default_radius)
@@ -125,26 +128,16 @@ class Supports:
         has_ground, has_friction, has_anchor = self.has_ground, self.has_friction, self.has_anchor
         mass_inv = self.model.mass_inv
         shaken = self.shaker >= 0
-        ks = self.shaker
-        motion_at = self.model.motions.make_func() if shaken else None
 
-        @ti.func
-        def ground_at(step):
-            """(p(t(n)), p(t(n)) - p(t(n-1))): the ground's displacement and its last step's."""
-            p = ti.Vector([0.0, 0.0, 0.0], dt=R)
-            dp = ti.Vector([0.0, 0.0, 0.0], dt=R)
-            if ti.static(shaken):
-                p1 = motion_at(ks, step)
-                p = ti.cast(p1, R)
-                dp = ti.cast(p1 - motion_at(ks, step - 1), R)
-            return p, dp
+        shake_now = self.shake_now
 
         @ti.func
         def force(i, xi, di, step):
             f = ti.Vector([0.0, 0.0, 0.0], dt=R)
             fn = ti.cast(0.0, R)
             inv_t = params[5]
-            pg, dg = ground_at(step)
+            pg = shake_now[0]  # the ground's displacement at step n and over the last step
+            dg = shake_now[1]
             if ti.static(has_ground):
                 h = xi[2] - (params[0] + gradius[i])
                 if ti.static(shaken):
@@ -170,7 +163,7 @@ class Supports:
                     gx = ti.cast(0.0, R)
                     gy = ti.cast(0.0, R)
                     if ti.static(shaken):
-                        _, dg = ground_at(step + 1)  # the ground's displacement over this step
+                        dg = shake_now[2]  # the ground's displacement over this step
                         gx, gy = dg[0], dg[1]
                     tx = dnew[0] - gx
                     ty = dnew[1] - gy
@@ -186,6 +179,25 @@ class Supports:
             return out
 
         return force, friction
+
+    def make_shaker_update(self):
+        """``update(step)``: where the shaking ground is at step n (once a step, before the
+        forces; every mass's bumper, friction and springs read it)."""
+        R = self.model.real
+        ks = self.shaker
+        motion_at = self.model.motions.make_func()
+        shake_now = self.shake_now
+
+        @ti.func
+        def update(step):
+            p0 = motion_at(ks, step - 1)
+            p1 = motion_at(ks, step)
+            p2 = motion_at(ks, step + 1)
+            shake_now[0] = ti.cast(p1, R)
+            shake_now[1] = ti.cast(p1 - p0, R)
+            shake_now[2] = ti.cast(p2 - p1, R)
+
+        return update
 
     def energies(self, x, t: float = 0.0) -> dict:
         """Potential energies (J) of the ground bumper and the foundation springs at ``x``, time
