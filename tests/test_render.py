@@ -442,3 +442,38 @@ def test_a_moving_camera_draws_the_same_picture_for_the_same_scene_and_camera():
                     assert np.array_equal(r.render(sim), first[k]), (rep, k)
     finally:
         sim.close()
+
+
+@needs_vulkan
+def test_colour_mode_damage_shows_the_worn_joints():
+    """"damage": the masses of an intact cement link worn to damage 0.5 take the scale's colour
+    at 0.5; those of a sound link and those of a link broken by fatigue stay neutral."""
+    law = tc.Fatigue(exponent=1.0, endurance=0.0)  # one cycle from rest to f adds f
+    cement = tc.Cement(stiffness=100.0, peak_ratio=1.02, fatigue=law)
+    b = tc.SceneBuilder(gravity=(0.0, 0.0, 0.0))
+    ends = []
+    for z, f, cycles in ((0.7, 0.5, 1), (0.5, 0.0, 0), (0.3, 0.6, 2)):
+        a, c = b.add_mass((-0.25, 0.0, z), 0.01, fixed=True), b.add_mass((0.25, 0.0, z), 0.01)
+        b.add_link(a, c, cement, rest_length=0.5)
+        if cycles:  # triangles from rest to f and back, 1 ms each way
+            times = np.arange(2 * cycles + 1) * 1e-3
+            stretch = np.where(np.arange(2 * cycles + 1) % 2 == 1, f * 0.02 * 0.5, 0.0)
+            b.drive([c], tc.Samples(times=times, displacements=[(s, 0.0, 0.0) for s in stretch]))
+        ends.append((a, c))
+    sim = b.finalize(dt=1e-4, precision="f64")
+    try:
+        sim.step(60)
+        assert list(sim.link_states()) == [0, 0, 1]
+        assert sim.damages()[0] == pytest.approx(0.5, abs=1e-6) and sim.damages()[1] == 0.0
+        cam = {"position": (0.0, -2.2, 0.5), "lookat": (0.0, 0.0, 0.5), "fov": 40}
+        with Renderer(sim, W, H, camera=cam, background=WHITE, show_ground=False, color_by="damage") as r:
+            img = r.render(sim)
+            px, py, _ = r.project(sim.positions())
+    finally:
+        sim.close()
+    got = hue_at(img, px, py)
+    worn = hue(C.damage_colors([0.5])[0])
+    assert worn @ hue(C.NEUTRAL_COLOR) < 0.95  # the two colours are told apart
+    for k, (a, c) in enumerate(ends):
+        want = worn if k == 0 else hue(C.NEUTRAL_COLOR)
+        assert got[a] @ want > 0.995 and got[c] @ want > 0.995, (k, got[a], got[c])
