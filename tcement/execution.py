@@ -84,15 +84,17 @@ _CHOICES: dict = {}
 
 
 def _shape_key(builder, precision, substeps, anchors="shared") -> tuple:
-    """What the cost of a step depends on: masses, link entries and types, damping, precision,
-    the environment's parts, steps per launch, the state's anchors and the runtime (a rebuilt
+    """What the cost of a step depends on: masses, link entries and types, damping, fatigue,
+    driven masses, precision, the environment's parts, steps per launch, the state's anchors and the runtime (a rebuilt
     runtime measures again). From the builder alone (numpy)."""
     from . import runtime
     from .model import Model
 
-    _, n, nl, types, damped, _ = Model.shape_of(builder, precision)
+    shape = Model.shape_of(builder, precision)
+    n, nl, types, damped = shape[1:5]
+    tires, driven = shape[6:8]
     c = builder.collisions
-    return (runtime.generation(), n, 2 * nl, tuple(types), damped,
+    return (runtime.generation(), n, 2 * nl, tuple(types), damped, tires, driven,
             precision, builder.ground is not None, c is not None and c.broad_phase,
             float(builder.radii(c.radius).max()) / c.radius if c is not None else 0.0,
             any(k is not None for _, k, _ in builder.fastened), int(substeps), anchors)
@@ -255,7 +257,8 @@ def _kernel_sources() -> str:
 
         root = Path(__file__).resolve().parent
         h = hashlib.sha256()
-        for p in [root / "solver.py", root / "model.py", *sorted((root / "environment").glob("*.py"))]:
+        for p in [root / "solver.py", root / "model.py", root / "fatigue.py", root / "motion" / "device.py",
+                  *sorted((root / "environment").glob("*.py"))]:
             try:
                 h.update(p.read_bytes())
             except OSError:

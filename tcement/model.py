@@ -99,15 +99,24 @@ class Model:
     @staticmethod
     def shape_of(builder, precision: str) -> tuple:
         """What the fields' sizes and the step kernels' compiled-in flags depend on: precision,
-        masses, links, the link types present, whether any link is damped and the medium."""
+        masses, links, the link types present, whether any link is damped, the medium, whether
+        the cement tires, whether masses are driven, the motion table's layout and which of its
+        motions shakes the ground."""
         t = builder.link_table()
         types = tuple(sorted(set(int(v) for v in np.unique(t.type)))) if t.count else ()
+        from .motion.device import MotionTable
+
+        motions, drive, _ = builder.drive_table()
         return (precision, int(builder.mass_count), int(t.count), types, bool(t.count and np.any(t.z > 0)),
-                builder.medium_damping > 0.0)
+                builder.medium_damping > 0.0, bool(L.CEMENT in types and t.has_fatigue),
+                bool(np.any(drive >= 0)), MotionTable.shape_of(motions), _shaker_index(builder, motions))
 
     @property
     def shape(self) -> tuple:
-        return (self.precision, self.n, self.nl, tuple(self.types_present), self.has_damping, self.medium_damping > 0.0)
+        from .motion.device import MotionTable
+
+        return (self.precision, self.n, self.nl, tuple(self.types_present), self.has_damping, self.medium_damping > 0.0,
+                self.has_fatigue, self.has_drive, MotionTable.shape_of(self.motion_list), self.shaker_index)
 
     def _describe(self, builder) -> None:
         """The numpy side: counts, the link table, the CSR adjacency and the per-mass arrays."""
@@ -215,6 +224,8 @@ class Model:
             raise ValueError("refill: the scene's shape differs from this model's")
         self._describe(builder)
         self._fill()
+        if self.motions is not None:
+            self.motions.fill(self.motion_list)
 
     def destroy(self) -> None:
         if self._tree is not None:

@@ -160,8 +160,6 @@ class Solver:
             return out
 
         has_drive = M.has_drive
-        if M.motions is not None:
-            M.motions.set_dt(T)
         motion_at = M.motions.make_func() if has_drive else None
         m_drive, m_origin = M.mass_drive, M.drive_origin
 
@@ -380,6 +378,8 @@ class Solver:
         gx, gy, gz = (float(v) for v in M.gravity)
         rt = np.float32 if M.precision == "f32" else np.float64
         self.consts.from_numpy(np.array([T, T * T, 1.0 / T, gx, gy, gz, float(M.medium_damping), 0.0], dtype=rt))
+        if M.motions is not None:  # motions are evaluated at step * dt
+            M.motions.set_dt(T)
 
     @property
     def shape(self) -> tuple:

@@ -210,3 +210,46 @@ def test_a_snapshot_carries_the_damage_and_the_cycle_counter():
     c.set_state(partial)
     c.step(350)
     assert not np.array_equal(a.damages(), c.damages())
+
+
+def test_a_reused_slot_tires_and_shakes_as_new_fields_do():
+    """A closed tiring scene on a shaking table leaves its fields and kernels for the next scene
+    of its shape (tcement.slots): that scene, with another law, another shake and another time
+    step, reads its own values (fatigue law, motion table, dt) and gives the bits of new fields;
+    a shake of another kind (a table of samples) is another shape and gets new fields."""
+    from tcement import slots
+
+    def scene(law, shake, dt=1e-4):
+        b = tc.SceneBuilder(gravity=(0, 0, -9.81))
+        cube = tc.atoms.cube(mesh=0.01, mass=0.01, stiffness=5000.0, damping=0.1)
+        low = b.add_atom(cube, position=(0.0, 0.0, 0.0))
+        b.add_atom(cube, position=(0.0, 0.0, 0.02))
+        b.cement(tc.Cement(stiffness=1000.0, damping=0.02, peak_ratio=1.05, break_ratio=1.1, free_ratio=1.2,
+                           fatigue=law), contact_distance=0.0105)
+        b.add_ground(stiffness=2e4, damping=5.0, radius=0.0)
+        b.fasten(b.atom_masses(low))
+        b.shake(shake)
+        return b.finalize(dt=dt, execution="serial", threads=1)
+
+    def run(law, shake, dt=1e-4):
+        sim = scene(law, shake, dt)
+        sim.step(int(round(0.12 / dt)))
+        out = (sim.get_state(), sim.break_log(), sim.damages(), sim.execution["kernels"])
+        sim.close()
+        return out
+
+    slots.clear()
+    mild = (tc.Fatigue(exponent=1.5, endurance=0.3), tc.Sinusoid(amplitude=(0.001, 0, 0), frequency=10.0))
+    hard = (tc.Fatigue(exponent=1.5, endurance=0.05), tc.Sinusoid(amplitude=(0.002, 0, 0), frequency=15.0, ramp=0.02))
+    run(*mild)
+    reused = run(*hard, dt=8e-5)
+    slots.clear()
+    fresh = run(*hard, dt=8e-5)
+    assert reused[3] == "reused" and fresh[3] == "compiled"
+    assert fresh[1] and {b["cause"] for b in fresh[1]} == {"fatigue"}  # the hard shake wears the joint out
+    assert reused[1] == fresh[1]
+    assert np.array_equal(reused[2], fresh[2])
+    for k, v in fresh[0].items():
+        assert np.array_equal(np.asarray(reused[0][k]), np.asarray(v)), k
+    table = tc.Samples(times=(0.0, 0.03, 0.06), displacements=((0, 0, 0), (0.002, 0, 0), (0, 0, 0)))
+    assert run(mild[0], table)[3] == "compiled"

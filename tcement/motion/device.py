@@ -19,19 +19,49 @@ class MotionTable:
     """The motions of a model on the device: one row of parameters per motion (see
     :meth:`tcement.motion.Motion.row`; a :class:`~tcement.motion.MotionSum` is the range of its
     parts), the sample tables of :class:`~tcement.motion.Samples`, and the time step (float64,
-    set by the solver)."""
+    set by the solver). :meth:`fill` writes other motions of the same :meth:`shape_of` into
+    the same fields (a model reused for the next scene, :mod:`tcement.slots`)."""
 
     def __init__(self, motions):
+        self._shape = MotionTable.shape_of(motions)
+        kinds, nm, nleaf, ns = self._shape
+        self.kinds = set(kinds)
+        fb = ti.FieldsBuilder()
+        self.params = ti.field(ti.f64)
+        fb.dense(ti.ij, (max(nleaf, 1), ROW)).place(self.params)
+        self.kind = ti.field(ti.i32)
+        self.first = ti.field(ti.i32)
+        fb.dense(ti.i, max(nleaf, 1)).place(self.kind, self.first)
+        self.span = ti.field(ti.i32)
+        fb.dense(ti.ij, (max(nm, 1), 2)).place(self.span)
+        self.sample_t = ti.field(ti.f64)
+        self.sample_p = ti.Vector.field(3, dtype=ti.f64)
+        fb.dense(ti.i, max(ns, 1)).place(self.sample_t, self.sample_p)
+        self.dt = ti.field(ti.f64)
+        fb.dense(ti.i, 1).place(self.dt)
+        self._tree = fb.finalize()
+        self.fill(motions)
+
+    @staticmethod
+    def shape_of(motions) -> tuple:
+        """(kinds of the leaves present, motions, leaves, samples): what the table's fields and
+        its compiled func depend on."""
+        leaves = [leaf for m in motions for leaf in m.parts()]
+        return (tuple(sorted({leaf.KIND for leaf in leaves})), len(motions), len(leaves),
+                sum(len(leaf.samples()[0]) for leaf in leaves))
+
+    def fill(self, motions) -> None:
+        """Write ``motions`` (of this table's :meth:`shape_of`) into the fields."""
+        if MotionTable.shape_of(motions) != self._shape:
+            raise ValueError("MotionTable.fill: the motions differ in shape from this table's")
         self.motions = list(motions)
-        leaves = [leaf for m in self.motions for leaf in m.parts()]
-        self.kinds = {leaf.KIND for leaf in leaves}
-        nm = max(len(self.motions), 1)
-        nleaf = max(len(leaves), 1)
+        _, nm, nleaf, ns = self._shape
+        ns = max(ns, 1)
         rows = np.zeros((nleaf, ROW))
         kind = np.zeros(nleaf, np.int32)
         first = np.zeros(nleaf, np.int32)
         span = np.zeros((nm, 2), np.int32)  # motion k adds up leaves span[k, 0] .. span[k, 1] - 1
-        times, disps = [], []
+        times, disps = [np.zeros(0)], [np.zeros((0, 3))]
         total = 0
         c = 0
         for k, m in enumerate(self.motions):
@@ -42,32 +72,20 @@ class MotionTable:
                 t, p = leaf.samples()
                 first[c] = total
                 total += len(t)
-                times.append(t)
-                disps.append(p)
+                times.append(np.asarray(t, np.float64).reshape(-1))
+                disps.append(np.asarray(p, np.float64).reshape(-1, 3))
                 c += 1
             span[k, 1] = c
-        ns = max(total, 1)
-        fb = ti.FieldsBuilder()
-        self.params = ti.field(ti.f64)
-        fb.dense(ti.ij, (nleaf, ROW)).place(self.params)
-        self.kind = ti.field(ti.i32)
-        self.first = ti.field(ti.i32)
-        fb.dense(ti.i, nleaf).place(self.kind, self.first)
-        self.span = ti.field(ti.i32)
-        fb.dense(ti.ij, (nm, 2)).place(self.span)
-        self.sample_t = ti.field(ti.f64)
-        self.sample_p = ti.Vector.field(3, dtype=ti.f64)
-        fb.dense(ti.i, ns).place(self.sample_t, self.sample_p)
-        self.dt = ti.field(ti.f64)
-        fb.dense(ti.i, 1).place(self.dt)
-        self._tree = fb.finalize()
+        st = np.zeros(ns)
+        sp = np.zeros((ns, 3))
+        st[:total] = np.concatenate(times)
+        sp[:total] = np.concatenate(disps)
         self.params.from_numpy(rows)
         self.kind.from_numpy(kind)
         self.first.from_numpy(first)
         self.span.from_numpy(span)
-        if total:
-            self.sample_t.from_numpy(np.concatenate(times).astype(np.float64))
-            self.sample_p.from_numpy(np.concatenate(disps).astype(np.float64))
+        self.sample_t.from_numpy(st)
+        self.sample_p.from_numpy(sp)
 
     def set_dt(self, dt: float) -> None:
         self.dt.from_numpy(np.array([float(dt)]))
