@@ -3,6 +3,7 @@ state_final.npz, trajectory.h5 and the VTK export's cell data ``damage``, and th
 mode "damage"."""
 
 import csv
+import json
 import textwrap
 
 import h5py
@@ -11,8 +12,9 @@ import pytest
 
 import tcement as tc
 
-#: Two cubes one mesh apart, cemented by their four facing corners; the lower one fastened on a
-#: shaking table. The upper one rocks and its four links wear out by fatigue in about 0.1 s.
+#: Two cubes one mesh apart, cemented by their four facing corners; the lower one fastened by its
+#: bottom on a shaking table. The upper one rocks, its four links wear out by fatigue (two at
+#: 0.080 s, two at 0.092 s) and it comes off: two fragments from the frame at 0.1 s.
 TINY = """
 scene:
   blocks:
@@ -24,11 +26,11 @@ cement: {stiffness: 1000, damping: 0.02, peak_ratio: 1.05, break_ratio: 1.1, fre
          contact_distance: 0.0105, fatigue: {exponent: 1.5, endurance: 0.05}}
 environment:
   ground: {stiffness: 20000, damping: 5, radius: 0.0}
-  foundations: {groups: [block0], anchor: all}
+  foundations: {groups: [block0], anchor: bottom}
   shaker: {amplitude: [0.002, 0, 0], frequency: 15, ramp: 0.02}
   collisions: {stiffness: 5000, damping: 0.1}
 simulation: {dt: 1.0e-4, duration: 0.16}
-output: {fps: 50, trajectory: true, plots: false}
+output: {fps: 100, trajectory: true, plots: false}
 """
 
 
@@ -52,6 +54,11 @@ def test_breaks_metrics_and_final_state_record_the_damage(run_dir):
     assert mx[0] < 1.0 and mx[-1] == 1.0 and mean[-1] == 1.0
     assert np.all(np.diff(mean) >= 0) and np.all(mean <= mx)  # damage only grows
     assert np.any((mean > 0.0) & (mean < 1.0))  # a frame where the joint is worn but holds
+    summary = json.load(open(run_dir / "summary.json"))
+    apart = [float(r["t"]) for r in rows if int(r["fragments"]) > 1]
+    assert apart and summary["t_collapse"] == pytest.approx(apart[0])  # the first frame in two pieces
+    assert int(rows[0]["fragments"]) == 1 and summary["t_collapse"] >= max(float(b["t"]) for b in breaks)
+    assert summary["max_damage_final"] == 1.0 and summary["mean_damage_final"] == 1.0
     final = np.load(run_dir / "state_final.npz")
     cem = np.nonzero(np.array(final["damage"]) > 0)[0]
     assert len(cem) == 4 and np.all(final["damage"][cem] == 1.0)
@@ -73,6 +80,7 @@ def test_trajectory_and_vtk_carry_the_damage_of_each_frame(run_dir, tmp_path):
     rows = list(csv.DictReader(open(run_dir / "metrics.csv")))
     cem = dmg[-1] > 0
     assert np.allclose(dmg.max(axis=1), [float(r["max_damage"]) for r in rows])
+    assert np.allclose(dmg[:, cem].mean(axis=1), [float(r["mean_damage"]) for r in rows])  # over the cement
     with open_trajectory(run_dir) as traj:
         write_vtk(traj, range(traj.n_frames), tmp_path)
     worn = [k for k in range(len(step)) if 0 < dmg[k].max() < 1]
