@@ -1,5 +1,7 @@
-# A column that tires: the strong column of configs/column_resists.yaml (7 hex_triple blocks hanging
-# from an invisible ceiling, cement peaking at 40 N per link), its cement given fatigue
+# Reproduces the paper's other way to the breaking stage than an impact (Luciani & Godard 1997,
+# section 1.3: the sum of many stresses of low amplitude) on a column that tires: the strong
+# column of configs/column_resists.yaml (7 hex_triple blocks hanging from an invisible ceiling,
+# cement peaking at 40 N per link), its cement given fatigue
 # (tcement.Fatigue), hit again and again by a light pendulum (1 kg instead of 5 kg, released at
 # 45 degrees). The bob bounces off the column and swings back into it every half second or so,
 # the column swinging on its ceiling too.

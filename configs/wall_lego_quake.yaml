@@ -1,5 +1,6 @@
-# The paper's lego wall (Luciani & Godard 1997, fig. 10: 24 lego atoms, lower row fastened, dry
-# friction) on a shaking table, with cement that tires (tcement.Fatigue). No pendulum: the ground
+# Reproduces the paper's lego wall (Luciani & Godard 1997, fig. 10: 24 lego atoms, lower row
+# fastened, dry friction) on a shaking table, with cement that tires (tcement.Fatigue), and the
+# paper's vibrations as a way to the breaking stage (section 1.3). No pendulum: the ground
 # and the fastened foundations shake together, across the wall (along y).
 # -- 1273 masses: 24 x 53 + the ground mass
 #

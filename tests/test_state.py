@@ -11,13 +11,18 @@ from tcement.run.outputs import CHECKPOINT_VERSION, load_checkpoint, save_checkp
 
 def _pulled_apart_pair(precision="f64"):
     """Two dumbbell atoms (damped links) cemented end to end and flying apart: by the end of
-    ``_run`` the cement has broken, so every declared field holds values of its own."""
+    ``_run`` the cement has broken; and two single masses cemented to each other, swinging
+    gently on their joint: its cement (which tires) has been through a cycle of load by then.
+    So every declared field holds values of its own."""
     b = tc.SceneBuilder()
     a0 = b.add_masses([[0.0, 0, 0], [0.1, 0, 0]], 1.0, velocities=[[-0.6, 0, 0]] * 2, atom=0)
     a1 = b.add_masses([[0.2, 0, 0], [0.3, 0, 0]], 1.0, velocities=[[0.6, 0, 0]] * 2, atom=1)
+    b.add_masses([[0.0, 1.0, 0]], 1.0, velocities=[[-0.01, 0, 0]], atom=2)
+    b.add_masses([[0.1, 1.0, 0]], 1.0, velocities=[[0.01, 0, 0]], atom=3)
     b.add_link(a0[0], a0[1], tc.ViscoElastic(stiffness=1e4, damping=1.0))
     b.add_link(a1[0], a1[1], tc.ViscoElastic(stiffness=1e4, damping=1.0))
-    b.cement(tc.Cement(stiffness=1e3, damping=0.1), contact_distance=0.11)
+    b.cement(tc.Cement(stiffness=1e3, damping=0.1, fatigue=tc.Fatigue(exponent=1.0, endurance=0.0)),
+             contact_distance=0.11)
     return b.finalize(dt=1e-4, precision=precision, threads=1)
 
 
