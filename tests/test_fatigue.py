@@ -253,3 +253,17 @@ def test_a_reused_slot_tires_and_shakes_as_new_fields_do():
         assert np.array_equal(np.asarray(reused[0][k]), np.asarray(v)), k
     table = tc.Samples(times=(0.0, 0.03, 0.06), displacements=((0, 0, 0), (0.002, 0, 0), (0, 0, 0)))
     assert run(mild[0], table)[3] == "compiled"
+
+
+def test_the_s_n_tool_measures_the_law_and_draws_it(tmp_path):
+    """python -m tcement.fatigue_sn's measure: the cycles each driven link lasted are the law's
+    ceil(N), a link under the endurance outlasts the run (inf), and the plot is written."""
+    from tcement.fatigue_sn import plot_sn, sn_experiment
+
+    law = tc.Fatigue(exponent=4.0, endurance=0.25)
+    fr = np.array([0.2, 0.6, 0.9])  # N = inf, 21.1, 1.8
+    meas = sn_experiment(law, fr, steps_per_cycle=20, max_cycles=60, precision="f64")
+    assert meas[0] == np.inf
+    assert list(meas[1:]) == [math.ceil(n) for n in law.cycles_to_failure(fr[1:])]
+    out = plot_sn(law, fr, meas, tmp_path / "sn.png", runout=60)
+    assert out.stat().st_size > 10_000
