@@ -72,6 +72,13 @@ def _field(fb, dtype, n, vec=0):
     return f
 
 
+def _motion_shape(motions) -> tuple:
+    """The layout of a model's motion table (see :meth:`MotionTable.shape_of`)."""
+    from .motion.device import MotionTable
+
+    return MotionTable.shape_of(motions)
+
+
 def _shaker_index(builder, motions) -> int:
     """Index of the shaking table's motion in a model's motion table (the last), -1 without one."""
     return len(motions) - 1 if builder.shaker is not None else -1
@@ -104,19 +111,15 @@ class Model:
         motions shakes the ground."""
         t = builder.link_table()
         types = tuple(sorted(set(int(v) for v in np.unique(t.type)))) if t.count else ()
-        from .motion.device import MotionTable
-
         motions, drive, _ = builder.drive_table()
         return (precision, int(builder.mass_count), int(t.count), types, bool(t.count and np.any(t.z > 0)),
                 builder.medium_damping > 0.0, bool(L.CEMENT in types and t.has_fatigue),
-                bool(np.any(drive >= 0)), MotionTable.shape_of(motions), _shaker_index(builder, motions))
+                bool(np.any(drive >= 0)), _motion_shape(motions), _shaker_index(builder, motions))
 
     @property
     def shape(self) -> tuple:
-        from .motion.device import MotionTable
-
         return (self.precision, self.n, self.nl, tuple(self.types_present), self.has_damping, self.medium_damping > 0.0,
-                self.has_fatigue, self.has_drive, MotionTable.shape_of(self.motion_list), self.shaker_index)
+                self.has_fatigue, self.has_drive, _motion_shape(self.motion_list), self.shaker_index)
 
     def _describe(self, builder) -> None:
         """The numpy side: counts, the link table, the CSR adjacency and the per-mass arrays."""

@@ -155,5 +155,6 @@ def test_a_fastened_wall_on_a_table_that_does_not_shake_runs_as_without_one(tmp_
     for sim in (plain, still):
         sim.step(400)
     assert np.array_equal(plain.positions(), still.positions())
+    assert np.array_equal(plain.velocities(), still.velocities())  # the held foundations' too
     assert np.array_equal(plain.link_states(), still.link_states())
     assert np.abs(plain.positions() - x0).max() > 1e-5  # the wall did move under its weight
