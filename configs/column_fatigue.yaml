@@ -6,14 +6,15 @@
 # 45 degrees). The bob bounces off the column and swings back into it every half second or so,
 # the column swinging on its ceiling too.
 #
-# No single hit breaks it: the first loads the most stretched links to about 0.7 of their peak
-# cohesion (without fatigue nothing breaks: cement.fatigue: null). Each hit and the ringing after
-# it add damage by Miner's rule. After four hits the most worn link breaks by fatigue, at the
-# joint to the ceiling, where the swinging column bends most, and a crack of a few links opens
-# there.
+# No single hit breaks it: the first loads the most stretched links to 0.64 of their peak
+# cohesion (without fatigue nothing breaks in the 4 s: cement.fatigue: null). Each hit and the
+# ringing after it add damage by Miner's rule. After five hits the most worn link breaks by
+# fatigue, at the joint to the ceiling, where the swinging column bends most, and a crack of a
+# few links opens there.
 #
-# Measured (AMD EPYC 2-core VM, f32, dt 1e-4 s): max_damage 0.3 after the first hit, 0.8 at 2 s,
-# the first fatigue break at 2.4 s, 3 links broken (all by fatigue) by 3.4 s, one fragment at 4 s.
+# Measured (AMD EPYC 2-core VM, f32, dt 1e-4 s): hits at 0.29, 0.86, 1.44, 1.56 and 2.13 s;
+# max_damage 0.30 at 0.4 s, 0.83 at 2 s; the first fatigue break at 2.41 s, 3 links broken (all
+# by fatigue, between atom 6 and the ceiling) by 3.36 s; still one fragment at 4 s.
 description: "column of 7 hex_triple blocks, strong cement that tires, hit again and again by a light pendulum: cracks after some hits"
 scene:
   columns:

@@ -3,8 +3,10 @@
 # each after the release (the first, strong shake is the same in every cell).
 #
 # The table's t_collapse column is the first time the wall is in more than one fragment;
-# collapse.png maps it ("stands": still whole at 6 s). Near the wall's rocking frequency
-# (about 9-10 Hz) a small shake brings it down fastest; off it the joints wear slowly or not at all.
+# collapse.png maps it ("stands": still whole at 6 s). Measured (README "Fatigue and shaking
+# tables"): at 5 and 6.5 Hz the wall stands at every amplitude; at 8 Hz every amplitude brings
+# it down (5.32 s at 1 mm to 2.80 s at 3 mm); at 9.5 Hz 2 and 3 mm do (3.32 s, 2.24 s), 1 and
+# 1.5 mm not within the 6 s.
 #
 # Run it:   tcement sweep configs/sweep_quake.yaml --workers 2
 name: sweep_quake

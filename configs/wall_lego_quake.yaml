@@ -5,20 +5,19 @@
 # -- 1273 masses: 24 x 53 + the ground mass
 #
 # Two shakes:
-#   1. strong and short: 5.5 mm at 5 Hz for 0.6 s (peak table acceleration 5.4 m/s^2). The joints
-#      are loaded to about half their peak cohesion; the wall stands, its most loaded links a
-#      third worn (max_damage 0.33 in metrics.csv at t = 1 s).
-#   2. smaller and long: 2 mm at 8 Hz from t = 1.5 s (peak acceleration 5.1 m/s^2), near the
-#      wall's rocking frequency (about 9-10 Hz: a 1.5 mm shake at 10 Hz breaks it by overload
-#      within a second, without fatigue). Cycle after cycle the joints wear out: the first links
-#      break by fatigue after about 1.5 s of it, the loosened bricks rock harder, and the wall
-#      comes apart into several fragments (fatigue breaks first, overloads follow once bricks
-#      are loose).
+#   1. strong and short: 5.5 mm at 5 Hz for 0.6 s (peak table acceleration 5.4 m/s^2). The wall
+#      stands, its most loaded link a third worn (max_damage 0.36 in metrics.csv at t = 1 s).
+#   2. smaller and long: 2 mm at 8 Hz from t = 1.5 s (peak acceleration 5.1 m/s^2). Cycle after
+#      cycle the joints wear out: the first links break by fatigue after about 1.2 s of it, the
+#      loosened bricks rock harder, and the wall comes apart into several fragments (fatigue
+#      breaks first, overloads follow once bricks are loose). configs/sweep_quake.yaml maps how
+#      fast over the second shake's frequency and amplitude.
 #
 # Measured (AMD EPYC 2-core VM, f32, dt 1.25e-4 s): no break through t = 2.7 s, the first
 # (fatigue) at 2.74 s, more than one fragment from 3.48 s (t_collapse in summary.json), 6
-# fragments from 7.2 s; 211 of the 233 breaks by fatigue. Without fatigue (cement.fatigue: null)
-# the same shaking breaks nothing in 9 s. See README "Fatigue and shaking tables".
+# fragments from 7.2 s; 211 of the 233 breaks by fatigue. Without fatigue (--set
+# cement.fatigue=null) the same shaking breaks nothing in 9 s. See README "Fatigue and shaking
+# tables".
 description: "lego wall on a shaking table: stands through a strong short shake, a long smaller one wears its joints out"
 scene:
   walls:
