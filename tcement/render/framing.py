@@ -345,12 +345,9 @@ def scene_framing(sim, width: int, height: int, spec=None, playback_fps: float =
     b = sim.builder
     n = int(sim.mass_count)
     x0 = sim.positions() if x0 is None else np.asarray(x0, dtype=np.float64)
-    hidden = np.zeros(n, dtype=bool)
-    for h in getattr(b, "hidden_masses", None) or []:
-        hidden[np.asarray(h, dtype=np.int64).reshape(-1)] = True
+    hidden = np.ones(n, dtype=bool)
+    hidden[sim.visible_masses()] = False  # the builder's hidden masses (the ground's among them)
     g = getattr(b, "ground", None)
-    if g is not None and getattr(g, "mass_id", None) is not None:
-        hidden[int(g.mass_id)] = True
     table = sim.model.links
     rest = table.rest[table.type != L.CEMENT] if table.count else None
     pad = drawn_radius_bound(b, n, rest)
