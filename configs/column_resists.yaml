@@ -42,7 +42,7 @@ environment:
 simulation:
   dt: 1.0e-4
   duration: 0.9
-  substeps: 3
+  steps_per_launch: 3
   precision: f32
   arch: cpu
   seed: 0

@@ -41,7 +41,7 @@ environment:
 simulation:
   dt: 1.0e-4
   duration: 1.0
-  substeps: 9
+  steps_per_launch: 9
   precision: f32
 output:
   fps: 25

@@ -42,7 +42,7 @@ simulation:
   duration: 1.0
   settle_time: 0.05
   settle_damping: 0.5
-  substeps: 3
+  steps_per_launch: 3
 output:
   fps: 25
   camera: {direction: [-1.0, -0.71, 0.41], fov: 40}   # framed automatically from this side

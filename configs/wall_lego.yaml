@@ -46,7 +46,7 @@ simulation:
   duration: 2.0
   settle_time: 0.05
   settle_damping: 0.5
-  substeps: 3
+  steps_per_launch: 3
 output:
   fps: 25
   camera: {direction: [0.0, -1.32, 0.38], fov: 40}   # framed automatically from this side

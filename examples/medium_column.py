@@ -52,7 +52,7 @@ def build(dt: float = 1e-4, precision: str = "f32"):
     b.cement(medium, contact_distance=0.021,
              regions=[(tc.Region(atoms=(ceiling,), any_atom=True), capital),
                       (tc.Region(atoms=(column[5], column[6])), capital)])
-    return b.finalize(dt=dt, precision=precision, substeps=3), column
+    return b.finalize(dt=dt, precision=precision, steps_per_launch=3), column
 
 
 def main(argv=None) -> int:

@@ -575,13 +575,14 @@ class SceneBuilder:
 
     # ------------------------------------------------------------------ finalize
     def finalize(self, dt: float, precision: str = "f32", arch: str = "cpu", threads: int | None = None,
-                 substeps: int = 8, check_stability: bool = True, execution: str = "auto",
-                 anchors: str = "shared"):
+                 steps_per_launch: int | None = None, check_stability: bool = True, execution: str = "auto",
+                 anchors: str = "shared", substeps: int | None = None):
         """Build the Taichi model/state/solver and return a :class:`tcement.Simulation`.
 
         dt: time step T (s). precision: "f32" or "f64". arch: "cpu", "vulkan" or "cuda".
-        threads: CPU threads (default: all). substeps: steps fused into one launch when the
-        loops run in parallel. execution: "auto" (``threads=1`` runs serial, ``threads>=2``
+        threads: CPU threads (default: all). steps_per_launch: time steps fused into one launch
+        of the parallel kernel (default :data:`tcement.launch.STEPS_PER_LAUNCH`; ``substeps``,
+        its old name, still works and warns). execution: "auto" (``threads=1`` runs serial, ``threads>=2``
         parallel, otherwise both are timed on this scene and the faster kept), "serial" or
         "parallel"; ``sim.execution`` says what was chosen and why. Refuses a time step above
         the stability bound (see :mod:`tcement.stability`). anchors: "shared" (one anchor at the
@@ -589,8 +590,10 @@ class SceneBuilder:
         own anchor: link lengths as precise as themselves wherever the masses are, about a
         fifth more time per link-step in f32); see :class:`tcement.model.State`.
         """
+        from .launch import steps_per_launch as _spl
         from .simulation import Simulation
 
+        spl = _spl(steps_per_launch, substeps, "SceneBuilder.finalize")
         return Simulation.from_builder(self, dt=dt, precision=precision, arch=arch, threads=threads,
-                                       substeps=substeps, check_stability=check_stability,
+                                       steps_per_launch=spl, check_stability=check_stability,
                                        execution=execution, anchors=anchors)

@@ -277,6 +277,24 @@ def _taichi_messages(verbose: bool, simulates: bool) -> None:
                 header()
 
 
+def _one_line_deprecations() -> None:
+    """Show tcement's deprecation notes as one line on stderr (Python's default adds the source
+    line of the warning call, which means nothing to a user of the CLI)."""
+    import warnings
+
+    from .launch import TcementDeprecationWarning
+
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, TcementDeprecationWarning):
+            print(f"tcement: warning: {message}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
+
+
 def main(argv=None) -> int:
     # numpy's BLAS works only on the scenes' small matrices (an atom's prestress, a rigid fit):
     # its worker threads would only start, spin and fight the simulation for the cores
@@ -296,6 +314,7 @@ def main(argv=None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     debug = os.environ.get("TCEMENT_DEBUG", "") not in ("", "0")
+    _one_line_deprecations()
     _taichi_messages(ns.verbose, simulates=ns.cmd in ("run", "bench", "view"))
     import yaml
 

@@ -83,7 +83,7 @@ _DISPATCH: dict = {}
 _CHOICES: dict = {}
 
 
-def _shape_key(builder, precision, substeps, anchors="shared") -> tuple:
+def _shape_key(builder, precision, steps_per_launch, anchors="shared") -> tuple:
     """What the cost of a step depends on: masses, link entries and types, damping, fatigue,
     driven masses, precision, the environment's parts, steps per launch, the state's anchors and the runtime (a rebuilt
     runtime measures again). From the builder alone (numpy)."""
@@ -97,7 +97,7 @@ def _shape_key(builder, precision, substeps, anchors="shared") -> tuple:
     return (runtime.generation(), n, 2 * nl, tuple(types), damped, tires, driven,
             precision, builder.ground is not None, c is not None and c.broad_phase,
             float(builder.radii(c.radius).max()) / c.radius if c is not None else 0.0,
-            any(k is not None for _, k, _ in builder.fastened), int(substeps), anchors)
+            any(k is not None for _, k, _ in builder.fastened), int(steps_per_launch), anchors)
 
 
 def dispatch_cost() -> float:
@@ -150,7 +150,7 @@ def _reset(solver, capacity) -> None:
         solver.contacts.reset()
 
 
-def choose(builder, precision, substeps, arch="cpu", threads=None, execution="auto", anchors="shared"):
+def choose(builder, precision, steps_per_launch, arch="cpu", threads=None, execution="auto", anchors="shared"):
     """The execution of a scene when it is known without timing anything (a GPU, a requested
     mode, a thread count, or a choice measured for this shape earlier in this process or on
     this machine): the info dict of :func:`make_solver` (``mode``, ``reason``, ...), else None."""
@@ -171,7 +171,7 @@ def choose(builder, precision, substeps, arch="cpu", threads=None, execution="au
     if threads is not None:
         info.update(mode="parallel", reason=f"threads={threads} requested")
         return info
-    key = _shape_key(builder, precision, substeps, anchors)
+    key = _shape_key(builder, precision, steps_per_launch, anchors)
     known = _CHOICES.get(key)
     if known is not None:
         info.update(known, reason=known["reason"] + " (measured on this scene's shape earlier in this process)")
@@ -185,7 +185,7 @@ def choose(builder, precision, substeps, arch="cpu", threads=None, execution="au
     return None
 
 
-def make_solver(model, state, dt, substeps, builder, arch="cpu", threads=None, execution="auto", info=None):
+def make_solver(model, state, dt, steps_per_launch, builder, arch="cpu", threads=None, execution="auto", info=None):
     """Build the solver of a finalized scene and say how it executes. ``execution``: "auto"
     (``threads=1`` means serial, ``threads>=2`` parallel, otherwise timed), "serial" or
     "parallel"; ``info``: what :func:`choose` already decided. Returns ``(solver, info)``; info
@@ -196,17 +196,17 @@ def make_solver(model, state, dt, substeps, builder, arch="cpu", threads=None, e
     gpu = arch != "cpu"
 
     def build(mode):
-        return Solver(model, state, dt, substeps=substeps, builder=builder, execution=mode, gpu=gpu)
+        return Solver(model, state, dt, steps_per_launch=steps_per_launch, builder=builder, execution=mode, gpu=gpu)
 
     if info is None:
-        info = choose(builder, model.precision, substeps, arch, threads, execution, state.anchors)
+        info = choose(builder, model.precision, steps_per_launch, arch, threads, execution, state.anchors)
     if info is not None:
         return build(info["mode"]), info
     info = {"mode": None, "reason": None, "threads": threads, "arch": arch}
-    key = _shape_key(builder, model.precision, substeps, state.anchors)
+    key = _shape_key(builder, model.precision, steps_per_launch, state.anchors)
     disk = _disk_key(key)
     snap = _snapshot(state)
-    fused = max(1, int(substeps))
+    fused = max(1, int(steps_per_launch))
     ser = build("serial")
     capacity = (ser.env.capacity, ser.env.list_capacity) if ser.contacts is not None else None
     t_ser = _time_per_step(ser, state, snap, fused)

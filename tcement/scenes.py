@@ -504,7 +504,7 @@ def build_scene(cfg, arch: str | None = None, threads: int | None = None, timing
         raise config_error(cfg, "simulation.dt", f"{s.dt:g} s is over the stability bound {bound:.4g} s of this "
                                                  f"scene (stiffest mass: links, cement, ground and contacts); "
                                                  f"use dt <= {bound:.4g}")
-    final = dict(dt=s.dt, precision=s.precision, arch=arch, threads=threads, substeps=s.substeps,
+    final = dict(dt=s.dt, precision=s.precision, arch=arch, threads=threads, steps_per_launch=s.steps_per_launch,
                  execution=s.execution, check_stability=check, anchors=s.anchors)
     if settle:
         b.medium_damping = medium + s.settle_damping

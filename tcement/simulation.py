@@ -53,8 +53,11 @@ class Simulation:
         return stability.scene_report(builder)
 
     @classmethod
-    def from_builder(cls, builder, dt, precision="f32", arch="cpu", threads=None, substeps=9,
-                     check_stability=True, env_factory=None, execution="auto", anchors="shared"):
+    def from_builder(cls, builder, dt, precision="f32", arch="cpu", threads=None, steps_per_launch=None,
+                     check_stability=True, env_factory=None, execution="auto", anchors="shared", substeps=None):
+        from .launch import steps_per_launch as _spl
+
+        steps_per_launch = _spl(steps_per_launch, substeps, "Simulation.from_builder")
         try:
             dt = float(dt)
         except (TypeError, ValueError):
@@ -84,13 +87,15 @@ class Simulation:
         if execution not in EXECUTIONS:
             raise ValueError(f"execution must be one of {EXECUTIONS}, got {execution!r}")
         runtime.ensure(arch, threads)
-        info = choose(builder, precision, substeps, arch, threads, execution, anchors)
-        model, state, solver, info = cls._acquire(builder, precision, anchors, dt, substeps, arch, threads, execution,
+        info = choose(builder, precision, steps_per_launch, arch, threads, execution, anchors)
+        model, state, solver, info = cls._acquire(builder, precision, anchors, dt, steps_per_launch, arch, threads,
+                                                  execution,
                                                   info, builder.positions(), builder.velocities())
         return cls(model, state, solver, builder, dt, arch, threads, report, execution=info)
 
     @staticmethod
-    def _acquire(builder, precision, anchors, dt, substeps, arch, threads, execution, info, positions, velocities):
+    def _acquire(builder, precision, anchors, dt, steps_per_launch, arch, threads, execution, info, positions,
+                 velocities):
         """(model, state, solver, execution info) for ``builder``: the slot of a closed simulation
         of the same shape refilled with this scene's values when one waits (nothing to compile,
         see :mod:`tcement.slots`), else new ones, compiled now."""
@@ -98,7 +103,8 @@ class Simulation:
         from .execution import make_solver
 
         if info is not None:
-            slot = slots.take(slots.shape_key(builder, precision, anchors, info["mode"], substeps, arch != "cpu"))
+            slot = slots.take(slots.shape_key(builder, precision, anchors, info["mode"], steps_per_launch,
+                                              arch != "cpu"))
             if slot is not None:
                 model, state, solver = slot
                 model.refill(builder)
@@ -108,7 +114,7 @@ class Simulation:
                 return model, state, solver, dict(info, kernels="reused")
         model = Model(builder, precision)
         state = State(model, positions, velocities, dt, anchors=anchors)
-        solver, info = make_solver(model, state, dt, substeps, builder, arch=arch, threads=threads,
+        solver, info = make_solver(model, state, dt, steps_per_launch, builder, arch=arch, threads=threads,
                                    execution=execution, info=info)
         solver.compile()
         return model, state, solver, dict(info, kernels="compiled")
@@ -378,7 +384,7 @@ class Simulation:
         buffered = ({name: getattr(self.state, name).to_numpy()[:, :nl_old] for name in State.LINK_BUFFERED_FIELDS}
                     if had_fatigue else {})
         step, blow = self.state.step, int(self.state.blowup[None])
-        substeps = self.solver.fused
+        steps_per_launch = self.solver.fused
         precision, anchors = self.model.precision, self.state.anchors
         from . import slots
 
@@ -386,7 +392,7 @@ class Simulation:
         slots.give(self.model, self.state, self.solver)
         info = dict(self.execution)
         self.model, self.state, self.solver, info = self._acquire(
-            b, precision, anchors, self.dt, substeps, self.arch, self.threads, info["mode"], info, x,
+            b, precision, anchors, self.dt, steps_per_launch, self.arch, self.threads, info["mode"], info, x,
             np.zeros_like(x))
         self.execution = info
         self.state.set(x, xp)

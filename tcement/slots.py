@@ -23,7 +23,7 @@ MAX_FREE = 4
 _FREE: "OrderedDict[tuple, list]" = OrderedDict()
 
 
-def shape_key(builder, precision: str, anchors: str, execution: str, substeps: int, gpu: bool) -> tuple:
+def shape_key(builder, precision: str, anchors: str, execution: str, steps_per_launch: int, gpu: bool) -> tuple:
     """The shape a scene's slot must have (see the module doc), computed from the builder alone
     (numpy: nothing is allocated). Equal to ``Solver.shape`` of a solver built for it."""
     from . import links as L
@@ -32,7 +32,7 @@ def shape_key(builder, precision: str, anchors: str, execution: str, substeps: i
 
     model = Model.shape_of(builder, precision)
     env = Environment.shape_of(builder, L.CEMENT in model[3])
-    return (model, anchors, env, execution, int(substeps), bool(gpu))
+    return (model, anchors, env, execution, int(steps_per_launch), bool(gpu))
 
 
 def _purge() -> None:

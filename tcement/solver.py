@@ -41,10 +41,11 @@ EXECUTIONS = ("serial", "parallel")
 
 class Solver:
     """Compiles the step kernels of one model. ``execution``: "serial" or "parallel";
-    ``substeps``: steps per launch in parallel execution."""
+    ``steps_per_launch``: time steps per launch in parallel execution (``substeps``, its old
+    name, still works and warns)."""
 
-    def __init__(self, model: Model, state: State, dt: float, substeps: int = 9, builder=None,
-                 execution: str = "parallel", gpu: bool = False):
+    def __init__(self, model: Model, state: State, dt: float, steps_per_launch: int | None = None, builder=None,
+                 execution: str = "parallel", gpu: bool = False, substeps: int | None = None):
         from .environment import make_environment
 
         if execution not in EXECUTIONS:
@@ -54,9 +55,12 @@ class Solver:
         self.model = model
         self.state = state
         self.dt = float(dt)
-        if int(substeps) < 1:
-            raise ValueError(f"substeps must be >= 1, got {substeps!r}")
-        self.fused = int(substeps)
+        from .launch import steps_per_launch as _spl
+
+        spl = _spl(steps_per_launch, substeps, "Solver")
+        if int(spl) < 1:
+            raise ValueError(f"steps_per_launch must be >= 1, got {spl!r}")
+        self.fused = int(spl)
         self.execution = execution
         self.gpu = bool(gpu)
         self.launches = {"serial": 0, "fused": 0}  # kernel launches of each kind so far

@@ -28,7 +28,7 @@ def test_pendulum_plane_places_the_bob_in_that_vertical_plane(plane, direction):
 def test_yz_pendulum_swings_in_its_plane():
     b = tc.SceneBuilder(gravity=(0, 0, -G))
     bob = b.add_pendulum(pivot=(0.0, 0.0, 1.0), bob_mass=2.0, length=0.5, angle=0.3, plane="yz")
-    sim = b.finalize(dt=0.5 * b.max_stable_dt(), precision="f64", substeps=1)
+    sim = b.finalize(dt=0.5 * b.max_stable_dt(), precision="f64", steps_per_launch=1)
     ys = []
     for _ in range(40):
         sim.step(50)
@@ -46,7 +46,7 @@ def test_plain_buffer_collisions_repel_with_k_times_overlap():
     b.add_mass((0.0, 0, 0), mass=m, velocity=(0.2, 0, 0))
     b.add_mass((0.012, 0, 0), mass=m, velocity=(-0.2, 0, 0))
     b.enable_collisions(tc.Buffer(stiffness=k, threshold=thr))
-    sim = b.finalize(dt=1e-4, precision="f64", substeps=1)
+    sim = b.finalize(dt=1e-4, precision="f64", steps_per_launch=1)
     touched = 0
     for _ in range(250):  # 5 ms to close the gap, 11 ms of contact
         xp, xc = sim.previous_positions(), sim.positions()
@@ -74,7 +74,7 @@ def test_attached_to_supports_follows_the_intact_cement_from_the_ceiling():
     c1 = b.add_atom(cube, position=(0, 0, 0.02))
     c2 = b.add_atom(cube, position=(0, 0, 0.0))
     b.cement(tc.Cement(stiffness=500.0), contact_distance=0.0105, atom_pairs=[(ceiling, c0), (c0, c1)])
-    sim = b.finalize(dt=1e-4, precision="f64", substeps=1)
+    sim = b.finalize(dt=1e-4, precision="f64", steps_per_launch=1)
     assert sim.attached_to_supports() == [c0, c1]
     assert sim.fragments() == [[c0, c1], [c2]]
     x = sim.positions()
@@ -90,7 +90,7 @@ def test_set_positions_keeps_or_zeroes_the_velocities():
     b = tc.SceneBuilder(gravity=(0, 0, 0))
     b.add_mass((0.0, 0.0, 0.0), mass=1.0, velocity=(1.0, 2.0, 3.0))
     b.add_mass((1.0, 0.0, 0.0), mass=1.0, fixed=True)
-    sim = b.finalize(dt=1e-3, precision="f64", substeps=1)
+    sim = b.finalize(dt=1e-3, precision="f64", steps_per_launch=1)
     sim.step(10)
     v = sim.velocities()
     np.testing.assert_allclose(v[0], (1.0, 2.0, 3.0), rtol=1e-12)

@@ -13,7 +13,7 @@ def test_a_cell_overflow_grows_the_grid_once_to_what_it_needs():
     grid = np.array([[i, j, k] for i in range(2) for j in range(2) for k in range(3)], float)
     b.add_masses(0.05 + 0.003 * grid, 0.01)  # 3 mm apart, all within one 18 mm cell
     b.enable_collisions(tc.Buffer(stiffness=1.0, threshold=0.012), cell_capacity=8)
-    sim = b.finalize(dt=1e-4, precision="f64", substeps=1)
+    sim = b.finalize(dt=1e-4, precision="f64", steps_per_launch=1)
     x0 = sim.positions()
     sim.step(1)
     assert sim.stats()["grid_growths"] == 1

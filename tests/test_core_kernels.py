@@ -74,7 +74,7 @@ def test_step_matches_numpy_reference(precision, tol):
 def test_fused_and_single_steps_agree():
     rng = np.random.default_rng(5)
     b = mixed_network(rng)
-    sims = [b.finalize(dt=1e-3, precision="f64", check_stability=False, substeps=s) for s in (3, 9)]
+    sims = [b.finalize(dt=1e-3, precision="f64", check_stability=False, steps_per_launch=s) for s in (3, 9)]
     sims[0].step(7)
     sims[0].step(20)
     sims[1].step(27)

@@ -15,7 +15,7 @@ def oscillator(k=100.0, m=0.1, z=0.0, dt=1e-3, a=0.01, precision="f64"):
     i = b.add_mass((1.0, 0.0, 0.0), mass=m)
     b.add_link(i, j, tc.ViscoElastic(stiffness=k, damping=z))  # rest length 1
     b.set_positions([i], [[1.0 + a, 0.0, 0.0]])
-    return b.finalize(dt=dt, precision=precision, substeps=9), i
+    return b.finalize(dt=dt, precision=precision, steps_per_launch=9), i
 
 
 def trajectory(sim, i, nsteps, every=1):

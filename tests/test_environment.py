@@ -67,7 +67,7 @@ def test_grid_contacts_equal_brute_force_bitwise(seed):
     sims = []
     for bp in ("grid", "brute"):
         b = random_contact_scene(seed, bp)
-        sims.append(b.finalize(dt=1e-4, precision="f64", check_stability=False, substeps=3))
+        sims.append(b.finalize(dt=1e-4, precision="f64", check_stability=False, steps_per_launch=3))
     grid, brute = sims
     # the first step against the numpy oracle: contacts exist, and intact cement pairs in contact
     # range were left out of them
@@ -99,7 +99,7 @@ def test_contacts_skip_intact_cement_and_resume_after_break():
     b.add_mass((0.009, 0, 0), mass=m)
     link = b.add_link(0, 1, tc.Cement(stiffness=100.0), rest_length=0.009)
     b.enable_collisions(tc.ViscoElasticBuffer(stiffness=k, threshold=0.01))
-    sim = b.finalize(dt=1e-4, precision="f64", substeps=1)  # one kernel to compile
+    sim = b.finalize(dt=1e-4, precision="f64", steps_per_launch=1)  # one kernel to compile
     x0 = sim.positions()
     sim.step(10)
     assert np.array_equal(sim.positions(), x0)  # intact cement at rest: no contact force
@@ -298,11 +298,11 @@ def test_serial_fused_and_single_launches_give_the_same_bits_through_device_rebu
     sims = []
     for execution, substeps in (("serial", 9), ("parallel", 9), ("parallel", 1)):
         b = random_contact_scene(3, "grid")
-        sims.append(b.finalize(dt=1e-4, precision="f64", check_stability=False, substeps=substeps,
+        sims.append(b.finalize(dt=1e-4, precision="f64", check_stability=False, steps_per_launch=substeps,
                                execution=execution))
     # and the O(N^2) scan, which needs no lists at all
     sims.append(random_contact_scene(3, "brute").finalize(dt=1e-4, precision="f64", check_stability=False,
-                                                           substeps=9, execution="serial"))
+                                                           steps_per_launch=9, execution="serial"))
     skin = sims[0].builder.collisions.skin
     v = sims[0].velocities()
     # half a skin in about 5 steps: several rebuilds inside every launch of 9 or more steps
@@ -337,7 +337,7 @@ def test_a_blow_up_stops_every_execution_after_the_same_step():
         a = b.add_mass((0, 0, 0), mass=0.001)
         c = b.add_mass((0.1, 0, 0), mass=0.001)
         b.add_link(a, c, tc.ViscoElastic(stiffness=1e9), rest_length=0.05)  # far over the bound
-        sim = b.finalize(dt=1e-3, check_stability=False, substeps=substeps, execution=execution)
+        sim = b.finalize(dt=1e-3, check_stability=False, steps_per_launch=substeps, execution=execution)
         with pytest.raises(tc.SimulationBlowUp, match="at step 1 "):
             sim.step(100)
         ends.append((sim.steps, sim.positions()))

@@ -7,10 +7,10 @@ import tcement as tc
 from tcement import execution
 
 
-def test_a_finalize_with_other_substeps_measures_the_choice_afresh(monkeypatch, tmp_path):
-    """The cost of a step depends on ``substeps`` (steps fused in one launch), so a second finalize
-    of the same scene with another ``substeps`` times the kernels again; one with the first
-    ``substeps`` again reuses the first choice without timing anything. Timing leaves the state
+def test_a_finalize_with_other_steps_per_launch_measures_the_choice_afresh(monkeypatch, tmp_path):
+    """The cost of a step depends on ``steps_per_launch`` (steps fused in one launch), so a second
+    finalize of the same scene with another ``steps_per_launch`` times the kernels again; one with
+    the first again reuses the first choice without timing anything. Timing leaves the state
     as it was given: stepping then gives the bits of the scene that was not timed."""
     monkeypatch.setattr(execution, "_CHOICES", {})  # nothing measured earlier in this process counts
     monkeypatch.setenv("TCEMENT_CACHE_DIR", str(tmp_path))  # nor on this machine
@@ -25,14 +25,14 @@ def test_a_finalize_with_other_substeps_measures_the_choice_afresh(monkeypatch, 
     b = tc.SceneBuilder()
     b.add_atom(tc.atoms.cube(mesh=0.02), position=(0.0, 0.0, 0.011))
     sims, counts = [], []
-    for substeps in (3, 5, 3):
-        sims.append(b.finalize(dt=1e-4, substeps=substeps))
+    for spl in (3, 5, 3):
+        sims.append(b.finalize(dt=1e-4, steps_per_launch=spl))
         counts.append(len(timed))
     first, second, third = (s.execution for s in sims)
     assert counts[0] >= 1 and ("serial", 3) in timed[:counts[0]], timed
     assert counts[1] > counts[0] and ("serial", 5) in timed[counts[0]:counts[1]], timed
     assert "earlier in this process" not in second["reason"] and "serial_us_per_step" in second, second
-    assert counts[2] == counts[1], timed  # the same shape and substeps: the first measurement
+    assert counts[2] == counts[1], timed  # the same shape and steps per launch: the first measurement
     assert third["mode"] == first["mode"] and "earlier in this process" in third["reason"], third
     assert third["serial_us_per_step"] == first["serial_us_per_step"]
     # the measurement leaves the state as given: the same bits as the third scene, never timed
@@ -68,19 +68,19 @@ def test_a_measured_choice_is_kept_on_disk_and_a_later_process_compiles_only_its
     monkeypatch.setattr(S.Solver, "__init__", spy_init)
     b = tc.SceneBuilder()
     b.add_atom(tc.atoms.cube(mesh=0.02), position=(0.0, 0.0, 0.011))
-    first = b.finalize(dt=1e-4, substeps=3)
+    first = b.finalize(dt=1e-4, steps_per_launch=3)
     assert timed and first.execution["mode"] in ("serial", "parallel")
     stored = usercache.load(execution.KIND)
     assert len(stored) == 1 and next(iter(stored.values()))["mode"] == first.execution["mode"]
     monkeypatch.setattr(execution, "_CHOICES", {})  # a new process: nothing in memory
     timed.clear()
     built.clear()
-    second = b.finalize(dt=1e-4, substeps=3)
+    second = b.finalize(dt=1e-4, steps_per_launch=3)
     assert timed == [] and built == [first.execution["mode"]]
     assert second.execution["mode"] == first.execution["mode"]
     assert "measured on this machine before" in second.execution["reason"]
     assert second.execution["serial_us_per_step"] == first.execution["serial_us_per_step"]
     monkeypatch.setattr(execution, "_CHOICES", {})
     monkeypatch.setattr(execution, "_SOURCES", ["other kernels"])
-    b.finalize(dt=1e-4, substeps=3)
+    b.finalize(dt=1e-4, steps_per_launch=3)
     assert timed and len(usercache.load(execution.KIND)) == 2

@@ -471,7 +471,7 @@ RUN_BASES = [
      "environment": {"friction": {"static": 0.6, "kinetic": 0.5},
                      "foundations": {"groups": ["block0"], "anchor": "bottom"},
                      "pendulum": {"pivot": [-0.05, 0.01, 0.33], "length": 0.3, "bob_mass": 0.5, "angle": 20}},
-     "simulation": {"dt": 2.0e-4, "duration": 0.002, "substeps": 3},
+     "simulation": {"dt": 2.0e-4, "duration": 0.002, "steps_per_launch": 3},
      "output": {"plots": False, "frames": False, "video": False}},
     # a short column of hexagonal blocks hanging from its ceiling, reinforced capital
     {"name": "fuzz_column",
@@ -480,7 +480,7 @@ RUN_BASES = [
      "cement": {"stiffness": 10000, "damping": 0.5, "contact_distance": 0.021,
                 "ceiling": {"stiffness": 20000, "peak_ratio": 1.1, "break_ratio": 1.3, "free_ratio": 1.35}},
      "environment": {"collisions": {"stiffness": 10000, "damping": 0.5}},
-     "simulation": {"dt": 1.0e-4, "duration": 0.002, "substeps": 3},
+     "simulation": {"dt": 1.0e-4, "duration": 0.002, "steps_per_launch": 3},
      "output": {"plots": False}},
     # a tiny lego wall that settles before the cement sets
     {"name": "fuzz_wall",
@@ -488,13 +488,13 @@ RUN_BASES = [
                           "rows": 1, "per_row": 2, "position": [0.0, 0.0, 0.0099]}]},
      "cement": {"contact_distance": 0.021},
      "environment": {"foundations": {"groups": ["wall0.row0.atom0"], "anchor": "bottom"}},
-     "simulation": {"dt": 1.25e-4, "duration": 0.002, "settle_time": 0.001, "settle_damping": 0.5, "substeps": 3},
+     "simulation": {"dt": 1.25e-4, "duration": 0.002, "settle_time": 0.001, "settle_damping": 0.5, "steps_per_launch": 3},
      "output": {"plots": False, "fps": 100}},
 ]
 #: Keys the run fuzz leaves alone or only sets to safe values: they decide how many steps a run takes
 #: (the validate fuzz covers them with every kind of value).
 RUN_TIMING = {("simulation", "duration"), ("simulation", "settle_time"), ("simulation", "dt"), ("output", "fps"),
-              ("simulation", "substeps"), ("simulation", "threads"), ("simulation", "arch")}
+              ("simulation", "steps_per_launch"), ("simulation", "threads"), ("simulation", "arch")}
 
 
 def value_for_run(old):
@@ -575,7 +575,7 @@ HUGE = [
      "simulation.dt"),
     ("scene: {blocks: [{atom: {type: cube}}]}\n", ["simulation.dt=1e-300", "output.fps=1e-300",
                                                   "simulation.duration=0"], "simulation.dt"),
-    ("scene: {blocks: [{atom: {type: cube}}]}\n", ["simulation.substeps=999"], "simulation.substeps"),
+    ("scene: {blocks: [{atom: {type: cube}}]}\n", ["simulation.steps_per_launch=999"], "simulation.steps_per_launch"),
 ]
 
 

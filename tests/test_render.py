@@ -209,7 +209,7 @@ def test_rendering_does_not_change_the_physics():
                     tc.ViscoElastic(stiffness=200.0, damping=0.01))
         b.add_links([[a[0], c[0]], [a[1], c[1]]], tc.Cement(stiffness=50.0, damping=0.005))
         b.add_link(c[0], c[1], tc.ViscoElastic(stiffness=200.0, damping=0.01))
-        return b.finalize(dt=2e-4, precision="f32", substeps=1)
+        return b.finalize(dt=2e-4, precision="f32", steps_per_launch=1)
 
     plain, drawn = build(), build()
     with Renderer(drawn, 160, 120, style="solid") as r, Renderer(drawn, 160, 120, style="lines") as r2:

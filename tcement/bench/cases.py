@@ -291,7 +291,7 @@ def _trajectory(build, dt, precision, threads, n_samples, sample_steps, warm: bo
     """Run one (dt, precision) of a work-precision scene: positions and energy at every sample,
     the wall time of the stepping alone (compiled beforehand), broken links and fragments."""
     b, size, v_init = build()
-    sim = b.finalize(dt=dt, precision=precision, threads=threads, substeps=substeps)
+    sim = b.finalize(dt=dt, precision=precision, threads=threads, steps_per_launch=substeps)
     if v_init is not None:
         sim.set_velocities(v_init)
     v0 = sim.velocities()

@@ -8,7 +8,7 @@ Layout (every section is optional; unknown keys are rejected everywhere)::
     scene:        atoms placed one by one, columns, walls, piles (generators in tcement.scenes)
     cement:       the instantaneous cement set (+ region overrides to weaken / reinforce)
     environment:  gravity, medium, ground, friction, foundations, pendulum, ceiling, collisions
-    simulation:   dt, duration, substeps, precision, arch, threads, seed, settle_time
+    simulation:   dt, duration, steps_per_launch, precision, arch, threads, seed, settle_time
     output:       fps, resolution, camera, style, frames, video
 
 Units are SI (m, kg, s, N/m, N*s/m) unless a field says otherwise (angles are in degrees);
@@ -26,6 +26,7 @@ Modules: :mod:`.guards` (reading YAML text safely), :mod:`.schema` (the pydantic
 from __future__ import annotations
 
 import re
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -115,6 +116,7 @@ def parse_config(data, source: str = "<config>", lines: dict | None = None, over
                           f"environment, simulation, output), got {type(data).__name__}", path=source)
     data = dict(data)
     data, opaths = apply_overrides(data, overrides)
+    _renamed_keys(data, source, lines or {}, opaths)
     try:
         cfg = Config.model_validate(data)
     except ValidationError as e:
@@ -127,6 +129,36 @@ def parse_config(data, source: str = "<config>", lines: dict | None = None, over
         stem = Path(source).stem if source and not source.startswith("<") else "scene"
         cfg.name = re.sub(r"[^A-Za-z0-9_.-]", "_", stem) or "scene"
     return cfg
+
+
+#: Keys that were renamed: (section, old name) -> new name. The old one is read as the new one,
+#: with a one-line deprecation note; both at once is an error.
+RENAMED_KEYS = {("simulation", "substeps"): "steps_per_launch"}
+
+
+def _renamed_keys(data: dict, source: str, lines: dict, opaths: dict) -> None:
+    from ..launch import TcementDeprecationWarning
+
+    for (section, old), new in RENAMED_KEYS.items():
+        sec = data.get(section)
+        if not isinstance(sec, dict) or old not in sec:
+            continue
+        key = f"{section}.{old}"
+        line = lines.get((section, old, "<key>"), lines.get((section, old)))
+        where = f"--set {opaths[key]}" if key in opaths else (f"{source}:{line}" if line else source)
+        if new in sec:
+            raise ConfigError(f"{where}: {key} is the old name of {section}.{new}; give only {section}.{new}",
+                              path=source)
+        sec = dict(sec)
+        sec[new] = sec.pop(old)
+        data[section] = sec
+        for tail in ((), ("<key>",)):  # errors about the value point at the old key's line
+            if (section, old) + tail in lines:
+                lines.setdefault((section, new) + tail, lines[(section, old) + tail])
+        if key in opaths:
+            opaths.setdefault(f"{section}.{new}", opaths[key])
+        warnings.warn(f"{where}: {key} is now called {section}.{new} (time steps fused into one kernel launch); "
+                      "the old name still works for now", TcementDeprecationWarning, stacklevel=2)
 
 
 def load_config(path, overrides=()) -> Config:

@@ -10,6 +10,8 @@ from typing import Annotated, Literal, Optional, Union
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, field_validator,
                       model_validator)
 
+from ..launch import MAX_STEPS_PER_LAUNCH, STEPS_PER_LAUNCH
+
 from .problems import _short, config_error
 
 __all__ = ["Config", "AtomSpec", "CementSpec", "FatigueSpec", "ShakerSpec", "RegionSpec", "ColumnSpec", "WallSpec", "PileSpec",
@@ -27,7 +29,7 @@ MAX_MASSES = 2_000_000
 MAX_ATOMS = 10_000
 MAX_FRAMES = 1_000_000
 MAX_STEPS = 1_000_000_000
-MAX_SUBSTEPS = 32
+MAX_SUBSTEPS = MAX_STEPS_PER_LAUNCH  # (its old name)
 MAX_HELIX_MASSES = 500
 
 
@@ -433,8 +435,10 @@ class SimulationSpec(_Spec):
                                "cement sets, s", ge=0, le=1e4)
     settle_damping: Num = _f(0.0, "extra viscosity on every mass during the settle stage only "
                                   "(a mason's hand), N*s/m", ge=0, le=1e6)
-    substeps: Int = _f(9, "time steps fused into one kernel launch (unrolled: the compile time grows with it)",
-                       ge=1, le=MAX_SUBSTEPS)
+    steps_per_launch: Int = _f(STEPS_PER_LAUNCH, "time steps fused into one launch of the parallel kernel "
+                                                 "(unrolled: the compile time grows with it); the old name "
+                                                 "substeps still works, with a deprecation note",
+                               ge=1, le=MAX_SUBSTEPS)
     precision: Literal["f32", "f64"] = _f("f32", "floating-point precision of the simulation")
     anchors: Literal["shared", "per_mass"] = _f(
         "shared", "positions are anchor + offset: shared (one anchor at the scene's centre, free) or per_mass "
