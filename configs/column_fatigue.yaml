@@ -50,7 +50,7 @@ environment:
 simulation:
   dt: 1.0e-4
   duration: 4.0
-  substeps: 3
+  steps_per_launch: 3
   precision: f32
   arch: cpu
   seed: 0

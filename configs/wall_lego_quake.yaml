@@ -48,7 +48,7 @@ simulation:
   duration: 9.0
   settle_time: 0.05
   settle_damping: 0.5
-  substeps: 3
+  steps_per_launch: 3
 output:
   fps: 25
   camera: {direction: [0.5, -1.32, 0.5], fov: 40}

@@ -137,7 +137,7 @@ environment:
   foundations: {groups: [wall0.row0], anchor: bottom}
   collisions: {stiffness: 10000, damping: 0.5}
   SHAKER
-simulation: {dt: 1.25e-4, duration: 0.05, substeps: 3}
+simulation: {dt: 1.25e-4, duration: 0.05, steps_per_launch: 3}
 """
 
 

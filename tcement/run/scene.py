@@ -16,7 +16,7 @@ import numpy as np
 
 #: The keyword arguments of :func:`run_scene` and the config keys they fill.
 ARGUMENTS = {"duration": "simulation.duration", "dt": "simulation.dt", "precision": "simulation.precision",
-             "arch": "simulation.arch", "threads": "simulation.threads", "substeps": "simulation.substeps",
+             "arch": "simulation.arch", "threads": "simulation.threads", "steps_per_launch": "simulation.steps_per_launch",
              "execution": "simulation.execution", "check_stability": "simulation.check_stability",
              "fps": "output.fps", "playback_fps": "output.playback_fps", "resolution": "output.resolution",
              "camera": "output.camera", "style": "output.style", "color_by": "output.color_by",
@@ -130,14 +130,15 @@ def run_scene(scene, out=None, duration: float = 1.0, fps: float = 25, dt: float
               frames: bool = True, trajectory: bool = False, camera=None, force: bool = False, *,
               name: str = "scene", description: str = "", playback_fps: float | None = None,
               resolution=(1280, 720), style: str = "lines", color_by: str | None = None, plots: bool = True,
-              precision: str = "f32", arch: str = "cpu", threads: int | None = None, substeps: int = 9,
-              execution: str = "auto", check_stability: bool = True, render: bool = True,
-              progress: bool | None = None, log=None) -> dict:
+              precision: str = "f32", arch: str = "cpu", threads: int | None = None,
+              steps_per_launch: int | None = None, execution: str = "auto", check_stability: bool = True,
+              render: bool = True, progress: bool | None = None, log=None, substeps: int | None = None) -> dict:
     """Run ``scene`` for ``duration`` s and write every output of ``tcement run`` into ``out``
     (default ``renders/<name>/``); returns the summary dict (also in summary.json).
 
     scene: a :class:`tcement.SceneBuilder`, finalized here with ``dt`` (default half its
-    stability bound) and ``precision``, ``arch``, ``threads``, ``substeps``, ``execution`` (the
+    stability bound) and ``precision``, ``arch``, ``threads``, ``steps_per_launch`` (``substeps``,
+    its old name, still works and warns), ``execution`` (the
     defaults of a config's ``simulation`` section, so a config that builds the same scene gives
     the same run bit for bit), or a finalized :class:`tcement.Simulation` (run from where it is;
     its time step, which ``dt`` may repeat, and its backend; it is left open). fps: frames per
@@ -157,8 +158,10 @@ def run_scene(scene, out=None, duration: float = 1.0, fps: float = 25, dt: float
     from ..render.camera import Camera
     from ..simulation import Simulation
     from .loop import _execute
+    from ..launch import steps_per_launch as _spl
     from .outputs import _atomic_write, prepare_output
 
+    steps_per_launch = _spl(steps_per_launch, substeps, "run_scene")
     if isinstance(scene, SceneBuilder):
         builder, given = scene, None
         if dt is None:
@@ -174,7 +177,7 @@ def run_scene(scene, out=None, duration: float = 1.0, fps: float = 25, dt: float
                              "finalized with (leave dt out)")
         dt = given.dt
         precision, arch, threads = given.model.precision, given.arch, given.threads
-        substeps, execution = int(given.solver.fused), given.solver.execution
+        steps_per_launch, execution = int(given.solver.fused), given.solver.execution
     else:
         raise TypeError(f"run_scene takes a tcement.SceneBuilder or a finalized tcement.Simulation, got "
                         f"{type(scene).__name__}")
@@ -185,14 +188,15 @@ def run_scene(scene, out=None, duration: float = 1.0, fps: float = 25, dt: float
                    camera=camera, name=name, description=description, playback_fps=playback_fps,
                    resolution=resolution, style=style,
                    color_by=color_by, plots=plots, precision=precision, arch=arch, threads=threads,
-                   substeps=substeps, execution=execution, check_stability=check_stability)
+                   steps_per_launch=steps_per_launch, execution=execution, check_stability=check_stability)
     s = cfg.simulation
 
     def make_sim():
         sim = given
         if sim is None:
             sim = builder.finalize(dt=s.dt, precision=s.precision, arch=s.arch, threads=s.threads,
-                                   substeps=s.substeps, check_stability=s.check_stability, execution=s.execution)
+                                   steps_per_launch=s.steps_per_launch, check_stability=s.check_stability,
+                                   execution=s.execution)
         if getattr(sim, "scene", None) is None:
             sim.scene = scene_info(builder, sim)
         return sim
