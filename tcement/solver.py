@@ -27,8 +27,8 @@ types and environment parts absent from the model are compiled out.
 import numpy as np
 import taichi as ti
 
-from . import links as L
 from .model import Model, State
+from .step_funcs import C_GRAVITY, C_INV_T, C_MEDIUM, C_T, C_T2, N_CONSTS, mass_step_func
 
 POSITION_LIMIT = 1.0e6  # m: a mass further than this from the origin counts as a blow-up
 #: Most steps one serial launch runs, and the link and mass evaluations it aims at (a launch of
@@ -103,26 +103,13 @@ class Solver:
 
     # ------------------------------------------------------------------ kernels
     def _build(self) -> None:
+        """The constants field and the step kernel of this execution (serial or fused parallel),
+        from the step's device funcs (:mod:`tcement.step_funcs`) and the environment's."""
         M, S = self.model, self.state
-        R = M.real
         n = M.n
-        has_med = M.medium_damping > 0.0
-        types = set(M.types_present)
-        single_type = len(types) == 1
-        single_code = min(types) if types else 0
-        has_ve = L.VISCO_ELASTIC in types
-        has_buf = L.BUFFER in types
-        has_veb = L.VISCO_ELASTIC_BUFFER in types
-        has_cem = L.CEMENT in types
-        has_damp = M.has_damping
-        has_links = M.nl > 0
-        lim2 = POSITION_LIMIT ** 2
-        serial = self.execution == "serial"
-        # Float constants live in a field of the model's precision: a Python float literal in a
-        # kernel would be rounded to Taichi's default f32.
         fb = ti.FieldsBuilder()
-        consts = ti.field(R)
-        fb.dense(ti.i, 8).place(consts)
+        consts = ti.field(M.real)
+        fb.dense(ti.i, N_CONSTS).place(consts)
         self._tree = fb.finalize()
         self.consts = consts
         self._fill_consts()
@@ -136,180 +123,12 @@ class Solver:
         flags = env.contacts.flags if has_contacts else None
         from .environment.contacts import OVERFLOW
 
-        mass_inv, mass_fixed = M.mass_inv, M.mass_fixed
-        start, e_nbr, e_link, e_type = M.csr_start, M.entry_nbr, M.entry_link, M.entry_type
-        e_rest, e_k, e_z = M.entry_rest, M.entry_k, M.entry_z
-        c_kc, c_kr, c_dpeak, c_dbreak, c_dfree = (M.link_kc, M.link_kr, M.link_dpeak,
-                                                   M.link_dbreak, M.link_dfree)
-        lstate, lstep, lpos, lanc = S.link_state, S.link_break_step, S.link_break_pos, S.link_break_anchor
+        start, e_nbr, e_z = M.csr_start, M.entry_nbr, M.entry_z
         dprev = S.entry_dprev
         A, U, D = S.anchor, S.offset, S.disp
-        anchored = S.anchored
         blowup = S.blowup
-
-        has_fat = M.has_fatigue
-        if has_fat:
-            from .fatigue import make_funcs as fatigue_funcs
-
-            fat_tired, fat_carry, fat_update = fatigue_funcs(M, S)
-        else:
-            fat_tired = fat_carry = fat_update = None
-
-        @ti.func
-        def tired(l, bc):
-            """The link's damage has reached 1 (always False without fatigue)."""
-            out = False
-            if ti.static(has_fat):
-                out = fat_tired(l, bc)
-            return out
-
-        has_drive = M.has_drive
-        motion_at = M.motions.make_func() if has_drive else None
-        m_drive, m_origin = M.mass_drive, M.drive_origin
-
-        @ti.func
-        def driven(i):
-            out = False
-            if ti.static(has_drive):
-                out = m_drive[i] >= 0
-            return out
-
-        @ti.func
-        def drive_to(i, bn, step):
-            """Put driven mass i at X0 + p(t(n+1)), D(n+1) = p(t(n+1)) - p(t(n)) (float64, then
-            rounded once)."""
-            if ti.static(has_drive):
-                k = m_drive[i]
-                p1 = motion_at(k, step + 1)
-                p0 = motion_at(k, step)
-                ai = ti.cast(A[i], ti.f64)
-                U[bn, i] = ti.cast((m_origin[i] - ai) + p1, R)
-                D[bn, i] = ti.cast(p1 - p0, R)
-
-        @ti.func
-        def link_scalar(e, t, d, dp, i, j, bc, bn, step, inv_T):
-            """Scalar force (> 0 repulsive) of CSR entry e at distance d (d(n-1) = dp)."""
-            fs = ti.cast(0.0, R)
-            if ti.static(has_ve):
-                if t == L.VISCO_ELASTIC:
-                    fs = -e_k[e] * (d - e_rest[e])
-                    if ti.static(has_damp):
-                        fs -= e_z[e] * (d - dp) * inv_T
-            if ti.static(has_buf):
-                if t == L.BUFFER:
-                    if d < e_rest[e]:
-                        fs = -e_k[e] * (d - e_rest[e])
-            if ti.static(has_veb):
-                if t == L.VISCO_ELASTIC_BUFFER:
-                    if d < e_rest[e]:
-                        fs = -e_k[e] * (d - e_rest[e])
-                        if ti.static(has_damp):
-                            fs -= e_z[e] * (d - dp) * inv_T
-            if ti.static(has_cem):
-                if t == L.CEMENT:
-                    l = e_link[e]
-                    if lstate[l] == 0:
-                        d0 = e_rest[e]
-                        if d >= c_dfree[l] or tired(l, bc):
-                            # Zone 4 reached (or worn out): latch for ever (both ends write the
-                            # same values).
-                            lstate[l] = 1
-                            lstep[l] = step
-                            lpos[l] = 0.5 * (U[bc, i] + U[bc, j])
-                            lanc[l] = 0.5 * (A[i] + A[j])
-                            if ti.static(has_fat):
-                                fat_carry(l, bc, bn)
-                        elif d >= c_dbreak[l]:
-                            if ti.static(has_fat):
-                                fat_update(l, d, d0, bc, bn)
-                            fs = c_kr[l] * ti.min(d - c_dbreak[l], c_dfree[l] - d)
-                        else:
-                            if ti.static(has_fat):
-                                fat_update(l, d, d0, bc, bn)
-                            if d < d0:
-                                fs = -c_kc[l] * (d - d0)
-                            elif d < c_dpeak[l]:
-                                fs = -e_k[e] * (d - d0)
-                            else:
-                                fs = -e_k[e] * (c_dpeak[l] - d0) * (c_dbreak[l] - d) / (
-                                    c_dbreak[l] - c_dpeak[l])
-                            if ti.static(has_damp):
-                                fs -= e_z[e] * (d - dp) * inv_T
-                    elif ti.static(has_fat):
-                        fat_carry(l, bc, bn)  # broken before: the counter stays as it was
-            return fs
-
-        @ti.func
-        def integrate(i, ai, ui, di, xi, f, bc, bn, step):
-            """D(n+1) and X(n+1) of mobile mass i from its link force ``f`` (N) and the
-            environment's, gravity and the medium."""
-            cT2, cinvT = consts[1], consts[2]
-            g_vec = ti.Vector([consts[3], consts[4], consts[5]])
-            cmed = consts[6]
-            fn = ti.cast(0.0, R)
-            ft = f
-            if ti.static(has_env):
-                fe = env_force(i, xi, di, bc, step)
-                ft += ti.Vector([fe[0], fe[1], fe[2]])
-                fn = fe[3]
-            acc = ft * mass_inv[i] + g_vec
-            if ti.static(has_med):
-                acc -= (cmed * cinvT * mass_inv[i]) * di
-            dnew = di + cT2 * acc
-            if ti.static(has_env):
-                dnew = env_finish(i, ai + ui, dnew, fn, cT2, step)
-            unew = ui + dnew
-            U[bn, i] = unew
-            D[bn, i] = dnew
-            xnew = ai + unew
-            if not (xnew.dot(xnew) < lim2):
-                ti.atomic_min(blowup[None], ti.cast(step, ti.i64) * n + i)
-
-        @ti.func
-        def mass_step(i, bc, bn, step):
-            """Step n+1 of mass i from step n (buffer bc) into buffer bn."""
-            cT2, cinvT = consts[1], consts[2]
-            ai = A[i]
-            ui = U[bc, i]
-            immobile = mass_fixed[i] != 0
-            if ti.static(has_drive):
-                immobile = immobile and m_drive[i] < 0
-            if immobile:
-                U[bn, i] = ui
-                D[bn, i] = ti.Vector([0.0, 0.0, 0.0], dt=R)
-            else:
-                di = D[bc, i]
-                xi = ai + ui
-                f = ti.Vector([0.0, 0.0, 0.0], dt=R)
-                if ti.static(has_links):
-                    for e in range(start[i], start[i + 1]):
-                        j = e_nbr[e]
-                        dx = ui - U[bc, j]
-                        if ti.static(anchored):
-                            dx = (ai - A[j]) + dx  # per-mass anchors (shared ones cancel)
-                        d = ti.sqrt(dx.dot(dx))
-                        dp = ti.cast(0.0, R)
-                        if ti.static(has_damp):
-                            if e_z[e] != 0.0:
-                                dp = dprev[e]  # this entry's length one step ago (same bits)
-                                dprev[e] = d
-                        t = single_code
-                        if ti.static(not single_type):
-                            t = e_type[e]
-                        fs = link_scalar(e, t, d, dp, i, j, bc, bn, step, cinvT)
-                        if d > 0.0:
-                            f += (fs / d) * dx
-                if ti.static(has_drive):
-                    if driven(i):
-                        # Its links were evaluated for their state only (cement latches,
-                        # fatigue): its position is prescribed. The contact lists follow it.
-                        drive_to(i, bn, step)
-                        if ti.static(has_env):
-                            env_finish(i, xi, D[bn, i], ti.cast(0.0, R), cT2, step)
-                    else:
-                        integrate(i, ai, ui, di, xi, f, bc, bn, step)
-                else:
-                    integrate(i, ai, ui, di, xi, f, bc, bn, step)
+        has_damp, has_links = M.has_damping, M.nl > 0
+        mass_step = mass_step_func(M, S, consts, env_force, env_finish, POSITION_LIMIT)
 
         @ti.func
         def halted():
@@ -335,7 +154,7 @@ class Solver:
             """No mass blew up before ``step`` (a blow-up stops every execution after its step)."""
             return blowup[None] >= ti.cast(step, ti.i64) * n
 
-        if serial:
+        if self.execution == "serial":
             @ti.kernel
             def advance_serial(b0: ti.i32, step0: ti.i32, nsteps: ti.i32) -> ti.i32:
                 """Up to ``nsteps`` steps on one thread; returns the steps done (fewer after a
@@ -381,7 +200,11 @@ class Solver:
         M, T = self.model, self.dt
         gx, gy, gz = (float(v) for v in M.gravity)
         rt = np.float32 if M.precision == "f32" else np.float64
-        self.consts.from_numpy(np.array([T, T * T, 1.0 / T, gx, gy, gz, float(M.medium_damping), 0.0], dtype=rt))
+        c = np.zeros(N_CONSTS)
+        c[C_T], c[C_T2], c[C_INV_T] = T, T * T, 1.0 / T
+        c[C_GRAVITY : C_GRAVITY + 3] = gx, gy, gz
+        c[C_MEDIUM] = float(M.medium_damping)
+        self.consts.from_numpy(c.astype(rt))
         if M.motions is not None:  # motions are evaluated at step * dt
             M.motions.set_dt(T)
 
