@@ -110,7 +110,7 @@ MUTANTS = [
            "tests/test_core_kernels.py", "numpy_reference",
            "the falling part of zone 2 has the wrong slope"),
     Mutant("trajectory-fragment-labels-shifted", "tcement/run/trajectory.py",
-           "                    label[c] = i\n", "                    label[c] = i + 1\n",
+           "np.asarray(atoms, dtype=np.int64))] = labels\n", "np.asarray(atoms, dtype=np.int64))] = labels + 1\n",
            "tests/test_trajectory.py", "holds_the_frames",
            "frames/fragment numbers fragments from 1"),
     Mutant("trajectory-velocities-are-positions", "tcement/run/trajectory.py",

@@ -131,8 +131,8 @@ class RunSession:
         if self.traj is not None:
             with self.T.phase("trajectory"):
                 row, tr = self.rows[-1], self.tracker
-                self.traj.add(row["t"], self.sim.steps, tr.last_x, tr.last_v, tr.last.get("frags", []),
-                              row["broken_links"])
+                label = self.traj.labels_of(tr.atoms, tr.labels[-1])  # the tracker's, not found again
+                self.traj.add(row["t"], self.sim.steps, tr.last_x, tr.last_v, label, row["broken_links"])
         return cam
 
     # ------------------------------------------------------------------ 2. begin

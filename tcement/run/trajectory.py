@@ -55,8 +55,17 @@ TRAJECTORY_VERSION = 1
 #: gzip level of the per-frame arrays (1: the fastest; with the shuffle filter the hexa wall's
 #: float32 positions and velocities shrink by about 1.2x, any gzip reader opens them).
 GZIP_LEVEL = 1
-#: The per-frame datasets (grown together, one row a frame).
-FRAME_DATASETS = ("time", "step", "positions", "velocities", "fragment", "damage")
+#: The per-frame datasets, grown together one row a frame: name -> (dtype, the shape of one
+#: row from (N masses, A atoms, L links), compressed). The module docstring says what each holds.
+FRAME_LAYOUT = {
+    "time": (np.float64, lambda n, a, l: (), False),
+    "step": (np.int64, lambda n, a, l: (), False),
+    "positions": (np.float32, lambda n, a, l: (n, 3), True),
+    "velocities": (np.float32, lambda n, a, l: (n, 3), True),
+    "fragment": (np.int32, lambda n, a, l: (a,), True),
+    "damage": (np.float32, lambda n, a, l: (l,), True),
+}
+FRAME_DATASETS = tuple(FRAME_LAYOUT)
 
 
 class TrajectoryError(ValueError):
@@ -89,7 +98,6 @@ class TrajectoryWriter:
         self.f = f
         self.sim = sim
         self.atom_ids = atom_ids
-        self.atom_col = {int(a): k for k, a in enumerate(atom_ids)}
         self._breaks_seen = -1
         self.write_s = 0.0
 
@@ -152,15 +160,12 @@ class TrajectoryWriter:
             g["break_step"] = np.full(nl, -1, np.int64)
             g = f.create_group("frames")
             ck = dict(compression="gzip", compression_opts=GZIP_LEVEL, shuffle=True)
-            g.create_dataset("time", shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(1024,))
-            g.create_dataset("step", shape=(0,), maxshape=(None,), dtype=np.int64, chunks=(1024,))
-            for nm in ("positions", "velocities"):
-                g.create_dataset(nm, shape=(0, n, 3), maxshape=(None, n, 3), dtype=np.float32,
-                                 chunks=(1, max(n, 1), 3), **ck)
-            g.create_dataset("fragment", shape=(0, len(ids)), maxshape=(None, len(ids)), dtype=np.int32,
-                             chunks=(1, max(len(ids), 1)), **ck)
-            g.create_dataset("damage", shape=(0, nl), maxshape=(None, nl), dtype=np.float32,
-                             chunks=(1, max(nl, 1)), **ck)
+            for nm, (dtype, row_of, packed) in FRAME_LAYOUT.items():
+                row = row_of(n, len(ids), nl)
+                # a compressed dataset is chunked one frame a chunk; the scalars 1024 frames a chunk
+                chunks = (1, *(max(v, 1) for v in row)) if packed else (1024, *row)
+                g.create_dataset(nm, shape=(0, *row), maxshape=(None, *row), dtype=dtype, chunks=chunks,
+                                 **(ck if packed else {}))
             e = f.create_group("environment").attrs
             gr = getattr(b, "ground", None)
             if gr is not None:
@@ -222,19 +227,22 @@ class TrajectoryWriter:
             bs = self.sim.state.link_break_step.to_numpy()[:nl].astype(np.int64)
             self.f["links/break_step"][...] = bs
 
-    def add(self, t: float, step: int, x: np.ndarray, v: np.ndarray, frags: list, broken: int) -> None:
+    def labels_of(self, atoms: np.ndarray, labels: np.ndarray) -> np.ndarray:
+        """The /frames/fragment row from the fragment label of each of ``atoms`` (sorted atom ids,
+        as :class:`tcement.run.outcome.Tracker` keeps them): -1 for the file's other atoms."""
+        out = np.full(len(self.atom_ids), -1, np.int32)
+        if len(atoms):
+            out[np.searchsorted(self.atom_ids, np.asarray(atoms, dtype=np.int64))] = labels
+        return out
+
+    def add(self, t: float, step: int, x: np.ndarray, v: np.ndarray, label: np.ndarray, broken: int) -> None:
         """Append one frame: time (s since release), step, positions and velocities ((N, 3), m and
-        m/s), the fragments (lists of atom ids) and the count of broken links (the break steps are
-        read again only when it changed). Flushed before returning."""
+        m/s), the fragment of each atom (the /frames/fragment row: :meth:`labels_of` makes it from
+        the tracker's labels, so fragments are found once a frame) and the count of broken links
+        (the break steps are read again only when it changed). Flushed before returning."""
         t0 = time.perf_counter()
         g = self.f["frames"]
         k = int(g["time"].shape[0])
-        label = np.full(len(self.atom_ids), -1, np.int32)
-        for i, fr in enumerate(frags):
-            for a in fr:
-                c = self.atom_col.get(int(a))
-                if c is not None:
-                    label[c] = i
         for nm in FRAME_DATASETS:
             if nm in g:
                 g[nm].resize(k + 1, axis=0)

@@ -19,11 +19,13 @@ import threading
 import time
 from pathlib import Path
 
-__all__ = ["run_cell", "outcome_class", "CellTimeout", "METRICS", "OUTCOMES", "SHATTERS"]
+__all__ = ["run_cell", "outcome_class", "CellTimeout", "SUMMARY_COLUMNS", "METRICS", "OUTCOMES", "SHATTERS"]
 
-#: Result columns taken from the run's summary.json.
-METRICS = ("fragments_final", "fragments_max", "fragments_after_impact", "broken_links", "t_first_break",
-           "t_impact", "t_collapse", "max_damage_final", "steps")
+#: The sweep table's columns copied from each cell's summary.json (keys of the summary, not the
+#: per-frame measures of metrics.csv).
+SUMMARY_COLUMNS = ("fragments_final", "fragments_max", "fragments_after_impact", "broken_links", "t_first_break",
+                   "t_impact", "t_collapse", "max_damage_final", "steps")
+METRICS = SUMMARY_COLUMNS  # its old name
 
 
 class CellTimeout(Exception):
@@ -174,7 +176,7 @@ def run_cell(cell: dict, timeout: float | None = None) -> dict:
     if summary_path.is_file():
         try:
             s = json.loads(summary_path.read_text())
-            for k in METRICS:
+            for k in SUMMARY_COLUMNS:
                 row[k] = s.get(k)
             if row["status"] == "ok" and s.get("error"):
                 row["status"], row["error"] = "failed", s["error"]
