@@ -7,16 +7,12 @@ import math
 
 import numpy as np
 
+from .measures import METRIC_COLUMNS  # noqa: F401  (re-exported: the columns, declared in measures.py)
+
 #: Speed (m/s) below which a fragment counts as at rest.
 REST_SPEED = 0.01
 #: "Right after the impact" (s): fragments are counted this long after the bob first touches.
 IMPACT_WINDOW = 0.1
-
-METRIC_COLUMNS = ["frame", "t", "kinetic", "potential", "total", "broken_links", "fragments", "attached_atoms",
-                  "grounded_fragments", "airborne_fragments", "max_speed", "bob_contact", "main_fragment_atoms",
-                  "main_yaw_deg", "main_slide_m", "main_height_m", "foundation_displacement_m", "max_damage",
-                  "mean_damage"]
-
 
 
 def _yaw_deg(ref: np.ndarray, cur: np.ndarray) -> float:
@@ -167,6 +163,7 @@ class Tracker:
         return np.bincount(label[ok], weights=flags[ok].astype(np.float64), minlength=nfrag)[:nfrag] > 0
 
     def measure(self, frame: int) -> dict:
+        """The frame's row of metrics.csv: one value per measure of :data:`tcement.run.measures.MEASURES`."""
         sim = self.sim
         x = sim.positions()
         v = sim.velocities()
