@@ -53,6 +53,8 @@ class LinkTable:
 
 #: dtypes of the LinkTable columns that are not float64.
 LINK_COLUMN_DTYPES = {"pairs": np.int64, "type": np.int32, "level": np.int32}
+#: LinkTable columns that do not change how a scene steps (left out of Simulation.fingerprint).
+LINK_COLUMNS_NOT_IN_DYNAMICS = ("level",)
 
 
 def _empty_table() -> dict:
@@ -520,11 +522,9 @@ class SceneBuilder:
         pos = self.positions()
         dist = np.linalg.norm(pos[pr[:, 0]] - pos[pr[:, 1]], axis=1) if nl else np.zeros(0)
         code = params.type_code
-        zero = np.zeros(nl)
         k = _broadcast(params.stiffness, nl, "stiffness")
         z = _broadcast(getattr(params, "damping", 0.0), nl, "damping")
-        kc = kr = dpeak = dbreak = dfree = fm = fe = fh = zero
-        if code in (L.BUFFER, L.VISCO_ELASTIC_BUFFER):
+        if params.rest_from_threshold:
             if rest_lengths is not None:
                 raise ValueError("buffer links take their rest length from 'threshold', not rest_lengths")
             rest = _broadcast(params.threshold, nl, "threshold")
@@ -539,30 +539,14 @@ class SceneBuilder:
                     f"link ({int(pr[bad, 0])}, {int(pr[bad, 1])}) has rest length {rest[bad]!r} m: "
                     "it must be > 0 (the two masses coincide; give rest_lengths explicitly)"
                 )
-        if code == L.CEMENT:
-            kc = _broadcast(params.kc, nl, "compression_stiffness")
-            kr = _broadcast(params.kr, nl, "repulsion_stiffness")
-            dpeak = rest * _broadcast(params.peak_ratio, nl, "peak_ratio")
-            dbreak = rest * _broadcast(params.break_ratio, nl, "break_ratio")
-            dfree = rest * _broadcast(params.free_ratio, nl, "free_ratio")
-            fat = params.fatigue
-            if fat is not None:
-                fm, fe, fh = (np.full(nl, v) for v in (fat.exponent, fat.endurance, fat.hysteresis))
-        t = self._links
-        t["pairs"].append(pr.copy())
-        t["type"].append(np.full(nl, code, dtype=np.int32))
-        t["rest"].append(rest)
-        t["k"].append(k)
-        t["z"].append(z)
-        t["kc"].append(np.asarray(kc, dtype=np.float64))
-        t["kr"].append(np.asarray(kr, dtype=np.float64))
-        t["dpeak"].append(np.asarray(dpeak, dtype=np.float64))
-        t["dbreak"].append(np.asarray(dbreak, dtype=np.float64))
-        t["dfree"].append(np.asarray(dfree, dtype=np.float64))
-        t["level"].append(np.full(nl, int(level), dtype=np.int32))
-        t["fat_m"].append(np.asarray(fm, dtype=np.float64))
-        t["fat_e"].append(np.asarray(fe, dtype=np.float64))
-        t["fat_h"].append(np.asarray(fh, dtype=np.float64))
+        cols = {"pairs": pr.copy(), "type": np.full(nl, code), "rest": rest, "k": k, "z": z,
+                "level": np.full(nl, int(level))}
+        cols.update(params.table_columns(rest, nl, _broadcast))  # the type's own columns (links.py)
+        unknown = set(cols) - set(self._links)
+        assert not unknown, f"{type(params).__name__}.table_columns: {sorted(unknown)} are no LinkTable columns"
+        for name, column in self._links.items():  # every column, the others 0 for this type
+            dtype = LINK_COLUMN_DTYPES.get(name, np.float64)
+            column.append(np.asarray(cols[name], dtype=dtype) if name in cols else np.zeros(nl, dtype))
         ids = np.arange(self._nl, self._nl + nl, dtype=np.int64)
         self._nl += nl
         return ids

@@ -47,6 +47,15 @@ class LinkParams:
     """
 
     type_code: int = -1
+    #: The rest length is the parameter ``threshold`` (buffers), not the distance at creation.
+    rest_from_threshold = False
+
+    def table_columns(self, rest, nl: int, broadcast) -> dict:
+        """This type's own columns of :class:`tcement.builder.LinkTable` for ``nl`` new links of
+        rest length ``rest`` (m), beyond the common pairs, type, rest, k, z and level (the
+        builder fills every other column with 0). ``broadcast(value, nl, name)`` gives a
+        per-link array of a scalar or checks the length of an array."""
+        return {}
     #: Fields that are not numbers (checked by the subclass).
     _not_numbers: tuple = ()
 
@@ -109,6 +118,7 @@ class Buffer(LinkParams):
     stiffness: object = 0.0
     threshold: object = 0.0
     type_code = BUFFER
+    rest_from_threshold = True
 
     def _validate(self) -> None:
         _check_nonneg("Buffer", "stiffness", self.stiffness)
@@ -136,6 +146,7 @@ class ViscoElasticBuffer(LinkParams):
     threshold: object = 0.0
     damping: object = 0.0
     type_code = VISCO_ELASTIC_BUFFER
+    rest_from_threshold = True
 
     def _validate(self) -> None:
         _check_nonneg("ViscoElasticBuffer", "stiffness", self.stiffness)
@@ -205,6 +216,20 @@ class Cement(LinkParams):
     @property
     def kc(self):
         return self.stiffness if self.compression_stiffness is None else self.compression_stiffness
+
+    def table_columns(self, rest, nl: int, broadcast) -> dict:
+        """Compression and repulsion slopes, the three zone distances (the ratios times the rest
+        length) and, with fatigue, its exponent, endurance and counting hysteresis."""
+        cols = {"kc": broadcast(self.kc, nl, "compression_stiffness"),
+                "kr": broadcast(self.kr, nl, "repulsion_stiffness"),
+                "dpeak": rest * broadcast(self.peak_ratio, nl, "peak_ratio"),
+                "dbreak": rest * broadcast(self.break_ratio, nl, "break_ratio"),
+                "dfree": rest * broadcast(self.free_ratio, nl, "free_ratio")}
+        fat = self.fatigue
+        if fat is not None:
+            cols.update(fat_m=np.full(nl, fat.exponent), fat_e=np.full(nl, fat.endurance),
+                        fat_h=np.full(nl, fat.hysteresis))
+        return cols
 
     @staticmethod
     def _profile(t, s) -> tuple:

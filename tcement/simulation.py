@@ -172,19 +172,19 @@ class Simulation:
         h = hashlib.sha256()
         t = self.model.links
         m = self.model.np
-        for a in (m["mass"], m["fixed"], m["atom"], t.pairs, t.type, t.rest, t.k, t.z, t.kc, t.kr, t.dpeak,
-                  t.dbreak, t.dfree, np.asarray(self.model.gravity, np.float64)):
+        from .builder import LINK_COLUMNS_NOT_IN_DYNAMICS, LinkTable
+
+        link_columns = [getattr(t, c) for c in LinkTable.__dataclass_fields__ if c not in LINK_COLUMNS_NOT_IN_DYNAMICS]
+        for a in (m["mass"], m["fixed"], m["atom"], *link_columns, np.asarray(self.model.gravity, np.float64)):
             a = np.ascontiguousarray(np.asarray(a))
             h.update(str(a.dtype).encode() + str(a.shape).encode())
             h.update(a.tobytes())
         extra = []
-        if t.has_fatigue:
-            extra += [t.fat_m, t.fat_e, t.fat_h]
         if self.model.has_drive or self.model.motions is not None:
             extra += [m["drive"], m["drive_origin"]]
             extra += [np.concatenate([leaf.row(), *(np.ravel(a) for a in leaf.samples())])
                       for mo in self.model.motions.motions for leaf in mo.parts()]
-        for a in extra:  # only scenes with fatigue or motions: the others keep their fingerprint
+        for a in extra:  # only scenes with motions
             a = np.ascontiguousarray(np.asarray(a))
             h.update(str(a.dtype).encode() + str(a.shape).encode())
             h.update(a.tobytes())
