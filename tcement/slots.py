@@ -43,17 +43,40 @@ def _purge() -> None:
         del _FREE[key]
 
 
+def _grid_of(shape: tuple):
+    """The contact grid part of a slot's shape (None without contacts)."""
+    env = shape[2]
+    return env[1] if env is not None else None
+
+
+def fits(have: tuple, want: tuple) -> bool:
+    """Whether a slot of shape ``have`` serves a scene of shape ``want``: the same shape, or one
+    whose contact grid only grew during its run (more entries per cell or per neighbour list;
+    see ``Solver._grow_grid``). A larger capacity changes no result: the lists hold the same
+    contacts in the same order, it only spares the growth the new scene would have made."""
+    if have == want:
+        return True
+    gh, gw = _grid_of(have), _grid_of(want)
+    if gh is None or gw is None or have[:2] + have[3:] != want[:2] + want[3:] or have[2][0] != want[2][0]:
+        return False
+    return gh[0] == gw[0] and gh[3:] == gw[3:] and gh[1] >= gw[1] and gh[2] >= gw[2]
+
+
 def take(shape: tuple):
-    """A waiting slot ``(model, state, solver)`` of ``shape``, or None."""
+    """A waiting slot ``(model, state, solver)`` that :func:`fits` ``shape`` (its own shape first,
+    then a grown one), or None."""
     from . import runtime
 
     _purge()
-    free = _FREE.get((runtime.generation(), shape))
-    if not free:
+    gen = runtime.generation()
+    keys = [(gen, shape)] if (gen, shape) in _FREE else []
+    keys += [k for k in reversed(_FREE) if k[0] == gen and k[1] != shape and fits(k[1], shape)]
+    if not keys:
         return None
+    free = _FREE[keys[0]]
     slot = free.pop()
     if not free:
-        del _FREE[(runtime.generation(), shape)]
+        del _FREE[keys[0]]
     return slot
 
 

@@ -139,7 +139,8 @@ def lattice_case(shape, precision: str = "f32", threads: int | None = 2, collisi
            "collisions": bool(collisions), "masses": int(n), "links": int(nl), "precision": precision,
            "threads": threads or os.cpu_count(), "threads_setting": threads, "dt": DT, **m, "build_s": build_s,
            "peak_rss_delta_bytes": int(peak), "bytes_per_mass": peak / n,
-           "rss_after_bytes": current_rss_bytes(), "execution": sim.execution["mode"], **sim.stats()}
+           "rss_after_bytes": current_rss_bytes(), "execution": sim.execution["mode"],
+           "execution_reason": sim.execution["reason"], **sim.stats()}
     sim.close()
     return _rates(row)
 

@@ -80,6 +80,11 @@ def _csv(s, typ=str):
     return [typ(v) for v in str(s).split(",") if v != ""]
 
 
+def _threads(s):
+    """A ``--threads`` list: counts, and ``auto`` (None: every core, execution chosen by finalize)."""
+    return [None if v.strip() == "auto" else int(v) for v in str(s).split(",") if v.strip() != ""]
+
+
 def _common(p, seconds_default=None):
     p.add_argument("--quick", action="store_true", help="small sizes and short times (a smoke run)")
     p.add_argument("--seconds", type=float, default=seconds_default,
@@ -99,7 +104,7 @@ def build_parser():
     _common(c)
     c.add_argument("--sizes", default=None, help="small,large")
     c.add_argument("--precisions", default=None)
-    c.add_argument("--threads", default=None, help="comma list, e.g. 1,2")
+    c.add_argument("--threads", default=None, help="comma list, e.g. 1,2,auto (auto: execution chosen by finalize)")
     c.add_argument("--json", help="also write the rows to this JSON file")
     s = sub.add_parser("scaling", help="lattices of 1e3..1e6 masses, contacts on/off: cost per mass-step")
     _common(s)
@@ -203,7 +208,7 @@ def main(argv=None) -> int:
             rows += S.core(a.seconds or c["seconds"],
                            _csv(a.sizes) if own and a.sizes else c["sizes"],
                            _csv(a.precisions) if own and a.precisions else c["precisions"],
-                           _csv(a.threads, int) if own and a.threads else c["threads"])
+                           _threads(a.threads) if own and a.threads else c["threads"])
         elif section == "scaling":
             colls = ([v in ("on", "1", "true") for v in _csv(a.collisions)] if own and a.collisions
                      else c["collisions"])

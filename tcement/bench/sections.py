@@ -34,15 +34,18 @@ def core(seconds: float = 2.0, sizes=("small", "large"), precisions=("f32", "f64
     rows = []
     for size in sizes:
         for prec in precisions:
-            for th in threads:
-                spec = {"kind": "lattice", "shape": list(LATTICES[size]), "precision": prec, "threads": int(th),
-                        "collisions": False, "seconds": float(seconds), "case": f"core_{size}"}
+            for th in threads:  # None: execution "auto" on every core (the choice finalize makes)
+                spec = {"kind": "lattice", "shape": list(LATTICES[size]), "precision": prec,
+                        "threads": None if th is None else int(th), "collisions": False, "seconds": float(seconds),
+                        "case": f"core_{size}" + ("_auto" if th is None else "")}
                 res = record("core", spec, rows)
                 if res is None:
                     continue
+                label = "auto" if th is None else f"{th} thr"
                 print(f"{res['case']:11s} {res['masses']:7d} masses {res['links']:7d} links {prec} "
-                      f"{th} thr: {res['steps_per_s']:10.0f} steps/s {mega(res['link_steps_per_s'])} link-steps/s "
-                      f"{mega(res['mass_steps_per_s'])} mass-steps/s", flush=True)
+                      f"{label} ({res.get('execution')}): {res['steps_per_s']:10.0f} steps/s "
+                      f"{mega(res['link_steps_per_s'])} link-steps/s {mega(res['mass_steps_per_s'])} mass-steps/s",
+                      flush=True)
     return rows
 
 
