@@ -20,6 +20,24 @@ def pytest_configure(config):
     os.environ["TCEMENT_CACHE_DIR"] = tempfile.mkdtemp(prefix="tcement-test-cache-")
 
 
+@pytest.fixture
+def compiled_kernels(monkeypatch):
+    """The names of the Taichi kernels compiled from now on (a list that grows): a kernel is
+    counted when it is materialized for a key it has not compiled before."""
+    from taichi.lang import kernel_impl
+
+    compiled = []
+    real = kernel_impl.Kernel.materialize
+
+    def count(self, key=None, args=None, arg_features=None):
+        if (key if key is not None else (self.func, 0, self.autodiff_mode)) not in self.compiled_kernels:
+            compiled.append(self.func.__name__)
+        return real(self, key, args, arg_features)
+
+    monkeypatch.setattr(kernel_impl.Kernel, "materialize", count)
+    return compiled
+
+
 class BobEnergy:
     """Energy (J) of a pendulum's bob alone: its kinetic energy, its weight's potential and the
     rod's elastic energy, with the pairing of ``Simulation.energy`` (kinetic from the backward

@@ -20,26 +20,11 @@ def _clumped(seed=4, n=120, clump=24):
     return b
 
 
-def _counting(monkeypatch):
-    from taichi.lang import kernel_impl
-
-    compiled = []
-    real = kernel_impl.Kernel.materialize
-
-    def count(self, key=None, args=None, arg_features=None):
-        if (key if key is not None else (self.func, 0, self.autodiff_mode)) not in self.compiled_kernels:
-            compiled.append(self.func.__name__)
-        return real(self, key, args, arg_features)
-
-    monkeypatch.setattr(kernel_impl.Kernel, "materialize", count)
-    return compiled
-
-
-def test_a_slot_whose_grid_grew_serves_the_next_scene_of_its_shape_with_the_same_bits(monkeypatch):
+def test_a_slot_whose_grid_grew_serves_the_next_scene_of_its_shape_with_the_same_bits(compiled_kernels):
     from tcement import slots
 
     slots.clear()
-    compiled = _counting(monkeypatch)
+    compiled = compiled_kernels
 
     def run():
         sim = _clumped().finalize(dt=1e-4, precision="f64", execution="serial", check_stability=False)

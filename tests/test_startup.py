@@ -182,27 +182,18 @@ def test_the_user_cache_keeps_entries_per_machine_and_survives_a_bad_file(tmp_pa
     assert usercache.get("execution", "c") == 3
 
 
-def test_a_second_finalize_of_the_same_shape_compiles_nothing_and_gives_the_same_bits(monkeypatch):
+def test_a_second_finalize_of_the_same_shape_compiles_nothing_and_gives_the_same_bits(compiled_kernels):
     """A closed simulation's fields and kernels serve the next scene of the same shape (another
     cement, the same masses and links): its finalize and steps compile no kernel at all, and it
     gives bit for bit the state of a scene built on new fields."""
     import numpy as np
     import yaml
-    from taichi.lang import kernel_impl
 
     from tcement import slots
     from tcement.config import parse_config
     from tcement.scenes import build_scene
 
-    compiled = []
-    real = kernel_impl.Kernel.materialize
-
-    def count(self, key=None, args=None, arg_features=None):
-        if (key if key is not None else (self.func, 0, self.autodiff_mode)) not in self.compiled_kernels:
-            compiled.append(self.func.__name__)
-        return real(self, key, args, arg_features)
-
-    monkeypatch.setattr(kernel_impl.Kernel, "materialize", count)
+    compiled = compiled_kernels
 
     def cfg(stiffness):
         c = yaml.safe_load(DROP)
