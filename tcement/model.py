@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
+from . import fieldtrees
 from . import links as L
 
 
@@ -232,7 +233,7 @@ class Model:
 
     def destroy(self) -> None:
         if self._tree is not None:
-            self._tree.destroy()
+            fieldtrees.release(self._tree, fieldtrees.nbytes_of(self))
             self._tree = None
         if self.motions is not None:
             self.motions.destroy()
@@ -450,5 +451,5 @@ class State:
 
     def destroy(self) -> None:
         if self._tree is not None:
-            self._tree.destroy()
+            fieldtrees.release(self._tree, fieldtrees.nbytes_of(self))
             self._tree = None

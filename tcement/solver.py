@@ -27,6 +27,7 @@ types and environment parts absent from the model are compiled out.
 import numpy as np
 import taichi as ti
 
+from . import fieldtrees
 from .model import Model, State
 from .step_funcs import C_GRAVITY, C_INV_T, C_MEDIUM, C_T, C_T2, N_CONSTS, mass_step_func
 
@@ -98,7 +99,7 @@ class Solver:
         self.env.contacts.flags[REBUILDS] = rebuilds
         if first is not None:
             self.env.contacts.first_contact.from_numpy(first)
-        self._tree.destroy()
+        fieldtrees.release(self._tree, fieldtrees.nbytes_of(self))
         self._build()
 
     # ------------------------------------------------------------------ kernels
@@ -230,7 +231,7 @@ class Solver:
         """Free this solver's own fields (constants and environment); the model and state stay."""
         if self.env is not None:
             self.env.destroy()
-        self._tree.destroy()
+        fieldtrees.release(self._tree, fieldtrees.nbytes_of(self))
 
     # ------------------------------------------------------------------ stepping
     def _prepare(self) -> None:

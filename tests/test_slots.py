@@ -21,9 +21,10 @@ def _clumped(seed=4, n=120, clump=24):
 
 
 def test_a_slot_whose_grid_grew_serves_the_next_scene_of_its_shape_with_the_same_bits(compiled_kernels):
-    from tcement import slots
+    from tcement import fieldtrees, slots
 
     slots.clear()
+    fieldtrees.flush()  # what earlier tests freed: the queue starts empty
     compiled = compiled_kernels
 
     def run():
@@ -39,12 +40,54 @@ def test_a_slot_whose_grid_grew_serves_the_next_scene_of_its_shape_with_the_same
     assert first[4] != slots.shape_key(_clumped(), "f64", "shared", "serial", 9, False)  # it waits as grown
     before = len(compiled)
     again = run()
-    # the grown slot: no step kernel compiled (only the small uploads of the grid rebuilt at its growth)
-    assert again[2] == "reused" and not [k for k in compiled[before:] if k.startswith("advance")]
+    # the grown slot: no step kernel compiled (only a slot's first refill compiles its small fills);
+    # the growth freed the first grid's fields, and freeing them (which clears every compiled
+    # kernel in Taichi) waits in tcement.fieldtrees
+    assert again[2] == "reused" and not [k for k in compiled[before:] if "fill" not in k]
     assert again[3] == 0  # its grid was large enough from the start
     before = len(compiled)
     third = run()
     assert third[2] == "reused" and compiled[before:] == []
     for out in (again, third):
         assert np.array_equal(out[0], first[0]) and np.array_equal(out[1], first[1])
+    slots.clear()
+
+
+def test_freed_fields_wait_so_a_warm_slot_keeps_its_compiled_kernels(compiled_kernels):
+    """Taichi clears every compiled kernel when any field tree is freed: a renderer closed, or
+    another simulation's fields freed, between two cells must not make the next cell's reused
+    slot compile its kernels again. Freed trees wait in a queue, freed together when it fills."""
+    import taichi as ti
+
+    from tcement import fieldtrees, slots
+
+    slots.clear()
+    fieldtrees.flush()
+
+    def run():
+        sim = _clumped().finalize(dt=1e-4, precision="f64", execution="serial", check_stability=False)
+        sim.step(50)
+        out = (sim.positions(), sim.execution["kernels"])
+        sim.close()
+        return out
+
+    first = run()
+    run()  # a slot's first refill compiles its small fills; from then on nothing
+    fb = ti.FieldsBuilder()
+    scratch = ti.field(ti.f32)
+    fb.dense(ti.i, 16).place(scratch)
+    tree = fb.finalize()
+    scratch.fill(1.0)
+    fieldtrees.release(tree, fieldtrees.nbytes_of(type("Owner", (), {})()))  # as a closed renderer does
+    assert fieldtrees.pending() >= 1 and not tree.destroyed
+    before = len(compiled_kernels)
+    again = run()
+    assert again[1] == "reused" and compiled_kernels[before:] == []
+    assert np.array_equal(again[0], first[0])
+    fieldtrees.flush()  # the queue freed at once: the kernels are compiled again, once
+    assert tree.destroyed and fieldtrees.pending() == 0
+    before = len(compiled_kernels)
+    third = run()
+    assert third[1] == "reused" and any(k.startswith("advance") for k in compiled_kernels[before:])
+    assert np.array_equal(third[0], first[0])
     slots.clear()

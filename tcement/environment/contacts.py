@@ -19,6 +19,7 @@ link are skipped: the cement's own zone 1 repels them.
 import numpy as np
 import taichi as ti
 
+from .. import fieldtrees
 from .. import links as L
 from ..model import fill_field
 
@@ -267,7 +268,7 @@ class ContactGrid:
 
     def destroy(self):
         if self._tree is not None:
-            self._tree.destroy()
+            fieldtrees.release(self._tree, fieldtrees.nbytes_of(self))
             self._tree = None
 
     # ------------------------------------------------------------------ device side

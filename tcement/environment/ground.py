@@ -18,6 +18,7 @@ their moved ends.
 import numpy as np
 import taichi as ti
 
+from .. import fieldtrees
 from .params import DryFriction, Ground  # noqa: F401  (re-exported)
 
 
@@ -115,7 +116,7 @@ class Supports:
 
     def destroy(self):
         if self._tree is not None:
-            self._tree.destroy()
+            fieldtrees.release(self._tree, fieldtrees.nbytes_of(self))
             self._tree = None
 
     def make_funcs(self):
