@@ -125,7 +125,7 @@ def test_a_worker_killed_mid_cell_is_replaced_and_the_sweep_completes(tiny, tmp_
     def go():
         try:
             box["df"] = tcement.sweep(tiny, vary={"cement.peak_ratio": [1.002, 1.08]}, client=client, out=out,
-                                      set=["simulation.duration=1.0"], outputs=NO_STILL, log=lambda m: None)
+                                      set=["simulation.duration=3.0"], outputs=NO_STILL, log=lambda m: None)
         except BaseException as e:  # noqa: BLE001
             box["err"] = e
 
