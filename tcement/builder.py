@@ -35,6 +35,9 @@ class LinkTable:
     fat_e: np.ndarray  # (l,) cement fatigue endurance e (load fraction)
     fat_h: np.ndarray  # (l,) cement fatigue counting hysteresis h (load fraction)
 
+    #: Columns that do not change how a scene steps (left out of Simulation.fingerprint).
+    NOT_IN_DYNAMICS = ("level",)
+
     @property
     def has_fatigue(self) -> bool:
         return bool(self.count and np.any(self.fat_m > 0))
@@ -53,8 +56,7 @@ class LinkTable:
 
 #: dtypes of the LinkTable columns that are not float64.
 LINK_COLUMN_DTYPES = {"pairs": np.int64, "type": np.int32, "level": np.int32}
-#: LinkTable columns that do not change how a scene steps (left out of Simulation.fingerprint).
-LINK_COLUMNS_NOT_IN_DYNAMICS = ("level",)
+
 
 
 def _empty_table() -> dict:

@@ -172,9 +172,7 @@ class Simulation:
         h = hashlib.sha256()
         t = self.model.links
         m = self.model.np
-        from .builder import LINK_COLUMNS_NOT_IN_DYNAMICS, LinkTable
-
-        link_columns = [getattr(t, c) for c in LinkTable.__dataclass_fields__ if c not in LINK_COLUMNS_NOT_IN_DYNAMICS]
+        link_columns = [getattr(t, c) for c in type(t).__dataclass_fields__ if c not in t.NOT_IN_DYNAMICS]
         for a in (m["mass"], m["fixed"], m["atom"], *link_columns, np.asarray(self.model.gravity, np.float64)):
             a = np.ascontiguousarray(np.asarray(a))
             h.update(str(a.dtype).encode() + str(a.shape).encode())
