@@ -1,4 +1,4 @@
-"""Smoke test of the benchmark machinery (issue 8): a tiny work-precision run and a tiny lattice,
+"""Smoke test of the benchmark machinery: a tiny work-precision run and a tiny lattice,
 written out as bench.json + report.md; checks the schema only, never wall-clock numbers."""
 
 import json

@@ -1,4 +1,4 @@
-"""The instantaneous cement set: profile, P1, P2, P3, tension-only breaking, fragments (issue 4)."""
+"""The instantaneous cement set: profile, P1, P2, P3, tension-only breaking, fragments."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Core engine physics against closed forms (issue 2)."""
+"""Core engine physics against closed forms."""
 
 import numpy as np
 import pytest

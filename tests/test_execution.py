@@ -1,7 +1,9 @@
 """The execution choice (tcement.execution): measured at ``finalize`` when neither ``threads`` nor
-``execution`` decides it, and kept in-process by scene shape, which includes the steps per launch."""
+``execution`` decides it, and kept in-process by scene shape, which includes the steps per launch;
+a blow-up stops every execution after the same step."""
 
 import numpy as np
+import pytest
 
 import tcement as tc
 from tcement import execution
@@ -84,3 +86,21 @@ def test_a_measured_choice_is_kept_on_disk_and_a_later_process_compiles_only_its
     monkeypatch.setattr(execution, "_SOURCES", ["other kernels"])
     b.finalize(dt=1e-4, steps_per_launch=3)
     assert timed and len(usercache.load(execution.KIND)) == 2
+
+
+def test_a_blow_up_stops_every_execution_after_the_same_step():
+    """Serial launches break out of their step loop at a blow-up; parallel launches must skip
+    the steps after it too, so the step count and the state reported agree."""
+    ends = []
+    for mode, spl in (("serial", 9), ("parallel", 9), ("parallel", 1)):
+        b = tc.SceneBuilder(gravity=(0, 0, 0))
+        a = b.add_mass((0, 0, 0), mass=0.001)
+        c = b.add_mass((0.1, 0, 0), mass=0.001)
+        b.add_link(a, c, tc.ViscoElastic(stiffness=1e9), rest_length=0.05)  # far over the bound
+        sim = b.finalize(dt=1e-3, check_stability=False, steps_per_launch=spl, execution=mode)
+        with pytest.raises(tc.SimulationBlowUp, match="at step 1 "):
+            sim.step(100)
+        ends.append((sim.steps, sim.positions()))
+        sim.close()
+    assert [e[0] for e in ends] == [2, 2, 2]
+    assert all(np.array_equal(e[1], ends[0][1], equal_nan=True) for e in ends)

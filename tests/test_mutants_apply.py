@@ -13,3 +13,8 @@ import mutants  # noqa: E402
 def test_every_mutant_applies_to_exactly_one_place():
     bad = {name: why for name, why in mutants.check_texts(mutants.MUTANTS).items() if why}
     assert not bad, bad
+
+
+def test_every_mutant_names_a_test_file_that_exists():
+    missing = {m.name: m.test for m in mutants.MUTANTS if not (mutants.ROOT / m.test).is_file()}
+    assert not missing, missing

@@ -1,5 +1,5 @@
 """examples/watch_in_jupyter.ipynb runs cell by cell in a real Jupyter kernel (nbclient), and
-tc.show puts the run's video, a plot and a simulation's frames into the notebook (issue 25)."""
+tc.show puts the run's video, a plot and a simulation's frames into the notebook."""
 
 import base64
 import io

@@ -1,4 +1,4 @@
-"""Metrics plots (issue 7): energy and fracture PNGs from a table (rows or CSV)."""
+"""Metrics plots: energy and fracture PNGs from a table (rows or CSV)."""
 
 import csv
 

@@ -1,4 +1,4 @@
-"""Offscreen rendering (issue 7): objects where the camera puts them, the ground under them,
+"""Offscreen rendering: objects where the camera puts them, the ground under them,
 broken links not drawn, cement coloured by zone, rendering leaves the physics alone.
 
 Skipped only where :func:`tcement.render.rendering_available` says there is no Vulkan."""

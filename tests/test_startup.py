@@ -1,4 +1,4 @@
-"""What a run costs besides its physics (issue 22): the offline cache stays usable after a killed
+"""What a run costs besides its physics: the offline cache stays usable after a killed
 process, summary.json splits the wall time, and the per-frame measures give the same numbers
 as a direct computation."""
 

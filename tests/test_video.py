@@ -1,4 +1,4 @@
-"""Video and frame writing (issue 7): a short MP4 reads back with the frame count, size and fps
+"""Video and frame writing: a short MP4 reads back with the frame count, size and fps
 asked; PNG frames are lossless and appear atomically. No Vulkan needed."""
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""tcement view, sim.view(), the passive viewer (issue 25): real GGUI windows on a virtual X server
+"""tcement view, sim.view(), the passive viewer: real GGUI windows on a virtual X server
 (Xvfb, started here) driven with real key events (xdotool), their pictures compared with the
 offscreen frames of the same moments.
 

@@ -1,4 +1,4 @@
-"""The live viewer's controls without a window (issue 25): the mouse camera's maths and the pacing
+"""The live viewer's controls without a window: the mouse camera's maths and the pacing
 of steps per displayed frame (numpy only; no display, no Taichi kernels)."""
 
 import numpy as np
