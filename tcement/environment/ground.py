@@ -21,6 +21,15 @@ import taichi as ti
 from .. import fieldtrees
 from .params import DryFriction, Ground  # noqa: F401  (re-exported)
 
+# Slots of Supports.params (the model's real type), written by refill.
+P_HEIGHT = 0  # the ground plane's height, m
+P_STIFFNESS = 1  # the bumper's stiffness, N/m
+P_DAMPING = 2  # the bumper's damping, N s/m
+P_MU_STATIC = 3  # static friction coefficient
+P_MU_KINETIC = 4  # kinetic friction coefficient
+P_INV_DT = 5  # 1 / dt, 1/s
+N_PARAMS = 8
+
 
 def _field(fb, dtype, n, vec=0):
     f = ti.Vector.field(vec, dtype=dtype) if vec else ti.field(dtype=dtype)
@@ -45,7 +54,7 @@ class Supports:
         self.anchor_k = _field(fb, R, m)
         self.anchor_z = _field(fb, R, m)
         self.anchor_pos = _field(fb, R, m, 3)
-        self.params = _field(fb, R, 8)  # height, k, z, mu_s, mu_k, 1/dt
+        self.params = _field(fb, R, N_PARAMS)  # slots P_*
         # a shaking ground this step (written once a step by make_shaker_update): p(t(n)),
         # p(t(n)) - p(t(n-1)) and p(t(n+1)) - p(t(n)), m
         self.shake_now = _field(fb, R, 3, 3)
@@ -83,12 +92,12 @@ class Supports:
                     ap[ids] = pos[ids]
             per_mass[:n, 1], per_mass[:n, 2], per_mass[:n, 3:6] = ak, az, ap
             self.anchor_np = (ak, az, ap)
-        p = np.zeros(8)
+        p = np.zeros(N_PARAMS)
         if g is not None:
-            p[0:3] = g.height, g.stiffness, g.damping
+            p[P_HEIGHT], p[P_STIFFNESS], p[P_DAMPING] = g.height, g.stiffness, g.damping
             if g.friction is not None:
-                p[3:5] = g.friction.static, g.friction.kinetic
-        p[5] = 1.0 / dt
+                p[P_MU_STATIC], p[P_MU_KINETIC] = g.friction.static, g.friction.kinetic
+        p[P_INV_DT] = 1.0 / dt
         rt = np.float32 if self.model.precision == "f32" else np.float64
         if self._upload is None:
             self._upload = self._make_upload()
@@ -101,7 +110,7 @@ class Supports:
 
         @ti.kernel
         def upload(per_mass: ti.types.ndarray(), p: ti.types.ndarray()):
-            for i in range(ti.max(n, 8)):
+            for i in range(ti.max(n, N_PARAMS)):
                 if i < n:
                     if ti.static(has_ground):
                         gradius[i] = per_mass[i, 0]
@@ -109,7 +118,7 @@ class Supports:
                         ak[i] = per_mass[i, 1]
                         az[i] = per_mass[i, 2]
                         apos[i] = ti.Vector([per_mass[i, 3], per_mass[i, 4], per_mass[i, 5]])
-                if i < 8:
+                if i < N_PARAMS:
                     params[i] = p[i]
 
         return upload
@@ -136,18 +145,18 @@ class Supports:
         def force(i, xi, di, step):
             f = ti.Vector([0.0, 0.0, 0.0], dt=R)
             fn = ti.cast(0.0, R)
-            inv_t = params[5]
+            inv_t = params[P_INV_DT]
             pg = shake_now[0]  # the ground's displacement at step n and over the last step
             dg = shake_now[1]
             if ti.static(has_ground):
-                h = xi[2] - (params[0] + gradius[i])
+                h = xi[2] - (params[P_HEIGHT] + gradius[i])
                 if ti.static(shaken):
                     h -= pg[2]
                 if h < 0.0:
                     vz = di[2] * inv_t
                     if ti.static(shaken):
                         vz = (di[2] - dg[2]) * inv_t
-                    fn = ti.max(-params[1] * h - params[2] * vz, 0.0)
+                    fn = ti.max(-params[P_STIFFNESS] * h - params[P_DAMPING] * vz, 0.0)
                     f[2] += fn
             if ti.static(has_anchor):
                 if ti.static(shaken):
@@ -170,11 +179,11 @@ class Supports:
                     ty = dnew[1] - gy
                     tn = ti.sqrt(tx * tx + ty * ty)
                     need = tn / (T2 * mass_inv[i])  # tangential force that stops it this step
-                    if need <= params[3] * fn:
+                    if need <= params[P_MU_STATIC] * fn:
                         out[0] = gx
                         out[1] = gy
                     else:
-                        s = params[4] * fn * mass_inv[i] * T2 / tn
+                        s = params[P_MU_KINETIC] * fn * mass_inv[i] * T2 / tn
                         out[0] = dnew[0] - s * tx
                         out[1] = dnew[1] - s * ty
             return out
