@@ -282,8 +282,8 @@ def test_keys_pause_one_frame_time_scale_style_and_a_png_of_that_frame(xdisplay,
     # the mouse: a left drag orbits the camera (the picture changes), F frames the objects again
     v._xdotool("mousemove", "--window", v.window, str(W - 60), str(H - 40))
     v._xdotool("mousedown", "1")
-    for k in range(1, 6):
-        v._xdotool("mousemove", "--window", v.window, str(W - 60 - 20 * k), str(H - 40))
+    for k in range(1, 11):  # 300 px in ten motions: a turn well clear of the thresholds below, under load too
+        v._xdotool("mousemove", "--window", v.window, str(W - 60 - 30 * k), str(H - 40))
         time.sleep(0.1)
     v._xdotool("mouseup", "1")
     time.sleep(0.3)
