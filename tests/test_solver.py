@@ -87,7 +87,7 @@ def test_fused_and_single_steps_agree():
 SCRIPT = textwrap.dedent("""
     import sys, numpy as np, tcement as tc
     sys.path.insert(0, {tests!r})
-    from test_core_kernels import mixed_network
+    from test_solver import mixed_network
     b = mixed_network(np.random.default_rng(7), n=400, nl=2400)
     sim = b.finalize(dt=2e-4, precision=sys.argv[1], threads=int(sys.argv[2]), check_stability=False,
                      execution=sys.argv[4])

@@ -1,4 +1,7 @@
-"""Core engine physics against closed forms."""
+"""The integrator (the summed position Verlet of solver.py and step_funcs.py) against closed
+forms: a mass on a spring (the discrete solution, second-order convergence, period, damped
+decay), exact free fall, momentum of a free two-mass spring, bounded energy of an undamped
+network, buffer bounces and restitution."""
 
 import numpy as np
 import pytest
