@@ -139,25 +139,36 @@ def assert_matches_but_the_panel(shown, offscreen):
     assert np.abs(offscreen[:, PANEL_WIDTH + 2 * PANEL_MARGIN:] - offscreen[0, -1]).max() > 60
 
 
+#: what Viewer._next_line returns once the viewer's stderr has closed
+EOF = object()
+
+
 class Viewer:
     """A `tcement view` process on the virtual display, read line by line, driven with xdotool."""
 
     def __init__(self, display, cwd, *args):
         self.display = display
+        # stderr is read as raw bytes from its descriptor: a buffered readline() after select() would
+        # leave the lines it read ahead in Python's buffer, unseen until the viewer writes again
         self.proc = subprocess.Popen([sys.executable, "-m", "tcement", "view", str(CONFIG), *SETS, *args],
-                                     env=_env(display), cwd=cwd, stderr=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     text=True)
+                                     env=_env(display), cwd=cwd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                     bufsize=0)
         self.lines = []
+        self._pending = b""  # read from stderr, not yet a whole line
         self.window = self._xdotool("search", "--sync", "--onlyvisible", "--name", "tcement view", timeout=240)
         self.window = self.window.split()[0]
         # keys go to the focused window: give it the focus (no window manager gives it here)
         self._xdotool("windowfocus", "--sync", self.window)
         # its first frames compile for seconds: H (help) until it answers, so no later key waits on them
+        sent = 0
         for _ in range(30):
             self.key("h")
+            sent += 1
             answer = self.expect(r"help (shown|hidden)", timeout=5, fail=False)
             if answer:
                 break
+        for _ in range(sent - 1):  # every H sent is answered, in order: the last answer is the state
+            answer = self.expect(r"help (shown|hidden)")
         if answer and answer.group(1) == "shown":
             self.press("h", r"help hidden")
 
@@ -175,20 +186,36 @@ class Viewer:
         when not ``fail``)."""
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            ready, _, _ = select.select([self.proc.stderr], [], [], 1.0)
-            if not ready:
+            line = self._next_line(min(1.0, max(end - time.monotonic(), 0.0)))
+            if line is None:  # nothing new within that second
                 assert self.proc.poll() is None, "\n".join(self.lines)
                 continue
-            line = self.proc.stderr.readline()
-            if not line:
+            if line is EOF:
                 break
-            self.lines.append(line.rstrip())
+            self.lines.append(line)
             m = re.search(pattern, line)
             if m:
                 return m
         if not fail:
             return None
         pytest.fail(f"no line matching {pattern!r}; got:\n" + "\n".join(self.lines))
+
+    def _next_line(self, wait):
+        """The next whole line of stderr (without its newline); None when none came within ``wait``
+        seconds; EOF when stderr has closed and nothing is left."""
+        while b"\n" not in self._pending:
+            ready, _, _ = select.select([self.proc.stderr], [], [], wait)
+            if not ready:
+                return None
+            chunk = os.read(self.proc.stderr.fileno(), 65536)
+            if not chunk:
+                if not self._pending:
+                    return EOF
+                self._pending += b"\n"
+                break
+            self._pending += chunk
+        line, self._pending = self._pending.split(b"\n", 1)
+        return line.decode(errors="replace").rstrip()
 
     def press(self, key, pattern):
         self.key(key)
@@ -200,7 +227,9 @@ class Viewer:
 
     def wait(self, timeout=60):
         rc = self.proc.wait(timeout=timeout)
-        self.lines += [ln for ln in self.proc.stderr.read().splitlines()]
+        rest = self._pending + self.proc.stderr.read()
+        self._pending = b""
+        self.lines += rest.decode(errors="replace").splitlines()
         return rc
 
 
