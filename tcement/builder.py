@@ -38,6 +38,12 @@ class LinkTable:
     #: Columns that do not change how a scene steps (left out of Simulation.fingerprint).
     NOT_IN_DYNAMICS = ("level",)
 
+    @classmethod
+    def dynamic_columns(cls) -> tuple:
+        """The names of the columns the dynamics depend on, in table order: every column but
+        those of :attr:`NOT_IN_DYNAMICS` (``Simulation.fingerprint`` hashes these)."""
+        return tuple(c for c in cls.__dataclass_fields__ if c not in cls.NOT_IN_DYNAMICS)
+
     @property
     def has_fatigue(self) -> bool:
         return bool(self.count and np.any(self.fat_m > 0))

@@ -96,6 +96,18 @@ class Model:
     (the builder's :class:`~tcement.builder.LinkTable`).
     """
 
+    #: The numpy arrays of ``.np`` and what each is to the dynamics (``Simulation.fingerprint``
+    #: hashes by this, so a new array declared here is fingerprinted with no edit there):
+    #: ``"scene"``, part of every fingerprint; ``"drive"``, part of it when the scene has motions
+    #: (without, they hold only -1 and the positions); ``"derived"``, a function of the link
+    #: table (the CSR adjacency: the table is hashed instead).
+    NP_ARRAYS = {"mass": "scene", "fixed": "scene", "atom": "scene",
+                 "csr_start": "derived", "entry_nbr": "derived", "entry_link": "derived",
+                 "drive": "drive", "drive_origin": "drive"}
+    #: The scene-wide constants (attributes) the steps read; the fingerprint hashes each, a
+    #: vector as a float64 array and a number by its repr.
+    CONSTANTS = ("gravity", "medium_damping")
+
     def __init__(self, builder, precision: str = "f32"):
         self.precision = precision
         self.real = real_type(precision)
@@ -131,20 +143,23 @@ class Model:
         self.n_entries = 2 * self.nl
         self.gravity = builder.gravity.copy()
         self.medium_damping = builder.medium_damping
-        self.np = {"mass": builder.masses(), "fixed": builder.fixed(), "atom": builder.atom_ids()}
+        np_arrays = {"mass": builder.masses(), "fixed": builder.fixed(), "atom": builder.atom_ids()}
         self.types_present = sorted(set(int(t) for t in np.unique(table.type))) if self.nl else []
         self.has_damping = bool(self.nl and np.any(table.z > 0))
         self.has_cement = L.CEMENT in self.types_present
         start, nbr, lid = build_csr(self.n, table.pairs if self.nl else np.zeros((0, 2), np.int64))
-        self.np.update(csr_start=start, entry_nbr=nbr, entry_link=lid)
+        np_arrays.update(csr_start=start, entry_nbr=nbr, entry_link=lid)
         # fatigue of cement (tcement.fatigue): exponent, endurance, hysteresis per link
         self.has_fatigue = bool(self.has_cement and table.has_fatigue)
         # driven masses (tcement.motion): motion index (-1: none) and the origin X0 (float64)
         motions, drive, origin = builder.drive_table()
         self.motion_list = motions
         self.has_drive = bool(np.any(drive >= 0))
-        self.np["drive"] = drive
-        self.np["drive_origin"] = origin
+        np_arrays.update(drive=drive, drive_origin=origin)
+        if set(np_arrays) != set(self.NP_ARRAYS):
+            raise AssertionError(f"Model.np holds {sorted(np_arrays)}, but Model.NP_ARRAYS declares "
+                                 f"{sorted(self.NP_ARRAYS)}: declare each array's role there")
+        self.np = {name: np_arrays[name] for name in self.NP_ARRAYS}
         self.shaker_index = _shaker_index(builder, motions)
 
     def _allocate(self) -> None:

@@ -164,30 +164,39 @@ class Simulation:
     ENV_STATE_COUNTERS = ("grid_growths",)
 
     def fingerprint(self) -> str:
-        """A hash (hex) of what the dynamics depend on: masses, fixed flags, every link's pair,
-        type and parameters, gravity, damping, precision and dt. Two simulations with the same
+        """A hash (hex) of what the dynamics depend on: the model's scene arrays (masses, fixed
+        flags, atoms: :attr:`Model.NP_ARRAYS`), every link's dynamic columns (pair, type and
+        parameters: :meth:`LinkTable.dynamic_columns`), the scene's constants (gravity, the
+        medium: :attr:`Model.CONSTANTS`), with motions the driven masses and the motions, and
+        the precision, dt, steps per launch and anchors. Each comes from its declaration, so a
+        new array, column or constant is hashed with no edit here. Two simulations with the same
         fingerprint step the same way from the same state."""
         import hashlib
 
         h = hashlib.sha256()
-        t = self.model.links
-        m = self.model.np
-        link_columns = [getattr(t, c) for c in type(t).__dataclass_fields__ if c not in t.NOT_IN_DYNAMICS]
-        for a in (m["mass"], m["fixed"], m["atom"], *link_columns, np.asarray(self.model.gravity, np.float64)):
+        model, t, m = self.model, self.model.links, self.model.np
+
+        def add(a):
             a = np.ascontiguousarray(np.asarray(a))
             h.update(str(a.dtype).encode() + str(a.shape).encode())
             h.update(a.tobytes())
-        extra = []
-        if self.model.has_drive or self.model.motions is not None:
-            extra += [m["drive"], m["drive_origin"]]
-            extra += [np.concatenate([leaf.row(), *(np.ravel(a) for a in leaf.samples())])
-                      for mo in self.model.motions.motions for leaf in mo.parts()]
-        for a in extra:  # only scenes with motions
-            a = np.ascontiguousarray(np.asarray(a))
-            h.update(str(a.dtype).encode() + str(a.shape).encode())
-            h.update(a.tobytes())
-        h.update(f"{self.model.precision}|{self.dt!r}|{self.model.medium_damping!r}|{self.solver.fused}|"
-                 f"{self.state.anchors}".encode())
+
+        def roles(role):
+            return [m[name] for name, r in Model.NP_ARRAYS.items() if r == role]
+
+        constants = [getattr(model, name) for name in Model.CONSTANTS]
+        for a in (*roles("scene"), *(getattr(t, c) for c in t.dynamic_columns()),
+                  *(np.asarray(c, np.float64) for c in constants if np.ndim(c))):
+            add(a)
+        if model.has_drive or model.motions is not None:  # only scenes with motions
+            for a in roles("drive"):
+                add(a)
+            for mo in model.motions.motions:
+                for leaf in mo.parts():
+                    add(np.concatenate([leaf.row(), *(np.ravel(a) for a in leaf.samples())]))
+        settings = [model.precision, repr(self.dt), *(repr(c) for c in constants if not np.ndim(c)),
+                    str(self.solver.fused), self.state.anchors]
+        h.update("|".join(settings).encode())
         return h.hexdigest()
 
     def get_state(self) -> dict:

@@ -1,0 +1,93 @@
+"""tcement/simulation.py Simulation.fingerprint: every declared fact the dynamics depend on (the
+link table's dynamic columns, the model's scene and drive arrays, the scene's constants) changes
+the fingerprint, and what is declared not to matter does not, so a snapshot of one scene is never
+taken for another."""
+
+import numpy as np
+import pytest
+
+import tcement as tc
+from tcement.builder import LinkTable
+from tcement.model import Model
+
+
+@pytest.fixture(scope="module")
+def sim():
+    """A driven mass, damped visco-elastic links and tiring cement: every kind of column holds
+    values of its own."""
+    b = tc.SceneBuilder(medium_damping=0.01)
+    a0 = b.add_masses([[0.0, 0, 0], [0.1, 0, 0]], 1.0, atom=0)
+    a1 = b.add_masses([[0.2, 0, 0], [0.3, 0, 0]], 1.0, atom=1)
+    b.add_link(a0[0], a0[1], tc.ViscoElastic(stiffness=1e4, damping=1.0))
+    b.add_link(a1[0], a1[1], tc.ViscoElastic(stiffness=1e4, damping=1.0))
+    b.cement(tc.Cement(stiffness=1e3, damping=0.1, fatigue=tc.Fatigue(exponent=1.0, endurance=0.1)),
+             contact_distance=0.11)
+    b.drive([a0[0]], tc.Sinusoid(amplitude=(0.0, 0.0, 0.01), frequency=2.0))
+    s = b.finalize(dt=1e-4, precision="f64", threads=1, execution="serial")
+    yield s
+    s.close()
+
+
+def _changed(value):
+    """``value`` with its first element changed (a number: plus one)."""
+    if np.ndim(value) == 0:
+        return value + 1.0
+    a = np.array(value, copy=True)
+    flat = a.reshape(-1)
+    flat[0] = ~flat[0] if a.dtype == bool else flat[0] + 1
+    return a
+
+
+def _fingerprint_with(sim, owner, name, value):
+    """The fingerprint while ``owner``'s ``name`` (an attribute, or a key of a dict) is ``value``."""
+    get = owner.__getitem__ if isinstance(owner, dict) else lambda k: getattr(owner, k)
+    put = owner.__setitem__ if isinstance(owner, dict) else lambda k, v: setattr(owner, k, v)
+    old = get(name)
+    put(name, value)
+    try:
+        return sim.fingerprint()
+    finally:
+        put(name, old)
+
+
+def test_every_dynamic_link_column_is_in_the_fingerprint(sim):
+    base = sim.fingerprint()
+    t = sim.model.links
+    assert t.count == 3 and set(np.unique(t.type)) == {tc.links.VISCO_ELASTIC, tc.links.CEMENT}
+    columns = LinkTable.dynamic_columns()
+    assert set(columns) == set(LinkTable.__dataclass_fields__) - set(LinkTable.NOT_IN_DYNAMICS)
+    missed = [c for c in columns if _fingerprint_with(sim, t, c, _changed(getattr(t, c))) == base]
+    assert missed == [], f"link columns left out of the fingerprint: {missed}"
+    assert sim.fingerprint() == base
+
+
+def test_columns_declared_outside_the_dynamics_leave_the_fingerprint_alone(sim):
+    base = sim.fingerprint()
+    t = sim.model.links
+    assert LinkTable.NOT_IN_DYNAMICS
+    for c in LinkTable.NOT_IN_DYNAMICS:
+        assert _fingerprint_with(sim, t, c, _changed(getattr(t, c))) == base, c
+
+
+def test_every_declared_model_array_and_constant_is_in_the_fingerprint(sim):
+    base = sim.fingerprint()
+    m = sim.model
+    assert set(m.np) == set(Model.NP_ARRAYS)
+    hashed = [k for k, role in Model.NP_ARRAYS.items() if role in ("scene", "drive")]  # a driven scene
+    missed = [k for k in hashed if _fingerprint_with(sim, m.np, k, _changed(m.np[k])) == base]
+    missed += [c for c in Model.CONSTANTS if _fingerprint_with(sim, m, c, _changed(getattr(m, c))) == base]
+    assert missed == [], f"model arrays or constants left out of the fingerprint: {missed}"
+    assert sim.fingerprint() == base
+
+
+def test_a_snapshot_of_a_scene_with_another_column_value_is_refused(sim):
+    snap = sim.get_state()
+    t = sim.model.links
+    old = t.fat_h
+    t.fat_h = _changed(old)
+    try:
+        with pytest.raises(ValueError, match="another scene"):
+            sim.set_state(snap)
+    finally:
+        t.fat_h = old
+    sim.set_state(snap)
