@@ -1,6 +1,8 @@
-"""Contacts between atoms (environment/contacts.py, contact_funcs.py): the grid's pairs equal a
-brute-force scan bit for bit and a numpy oracle of the buffer force, intact cement keeps its masses out of the
-contacts until it breaks, and stale lists are rebuilt inside a launch the same way in every execution."""
+"""Contacts between atoms (environment/contacts.py, contact_funcs.py): a plain buffer's force is
+k times the overlap, measured from the kernel's steps; the grid's pairs equal a brute-force scan
+bit for bit and a numpy oracle of the buffer force, intact cement keeps its masses out of the
+contacts until it breaks, and stale lists are rebuilt inside a launch the same way in every
+execution."""
 
 import numpy as np
 import pytest
@@ -11,6 +13,33 @@ G = 9.81
 
 
 RADIUS = 0.006  # contact radius of random_contact_scene (half the buffer threshold)
+
+
+def test_plain_buffer_collisions_repel_with_k_times_overlap():
+    """enable_collisions(tc.Buffer(k, threshold)): radius threshold / 2 per mass, force
+    k (r_i + r_j - d), no damping; measured from the kernel's steps."""
+    k, m, thr = 400.0, 0.01, 0.01
+    b = tc.SceneBuilder(gravity=(0, 0, 0))
+    b.add_mass((0.0, 0, 0), mass=m, velocity=(0.2, 0, 0))
+    b.add_mass((0.012, 0, 0), mass=m, velocity=(-0.2, 0, 0))
+    b.enable_collisions(tc.Buffer(stiffness=k, threshold=thr))
+    sim = b.finalize(dt=1e-4, precision="f64", steps_per_launch=1)
+    touched = 0
+    for _ in range(250):  # 5 ms to close the gap, 11 ms of contact
+        xp, xc = sim.previous_positions(), sim.positions()
+        sim.step(1)
+        d = xc[1, 0] - xc[0, 0]
+        f = m * (sim.positions()[1, 0] - 2 * xc[1, 0] + xp[1, 0]) / sim.dt ** 2
+        expect = k * (thr - d) if d < thr else 0.0
+        assert abs(f - expect) <= 1e-9 * k * thr, (d, f, expect)
+        touched += d < thr
+    assert touched > 50
+    x = sim.positions()
+    assert x[1, 0] - x[0, 0] > thr  # apart again
+    v = sim.velocities()
+    assert v[1, 0] - v[0, 0] == pytest.approx(0.4, rel=1e-3)  # an undamped buffer: elastic bounce
+    sim.close()
+
 
 
 def random_contact_scene(seed, broad_phase, n=160, far=16, clump=20):

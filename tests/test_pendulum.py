@@ -1,11 +1,43 @@
-"""The pendulum (the paper's destroyer): its small-angle period, and a heavy bob hitting a column
+"""The pendulum (the paper's destroyer): ``add_pendulum`` puts the bob in the vertical plane it
+is given and it swings in that plane, its small-angle period, and a heavy bob hitting a column
 with no NaN and no energy gained."""
 
 import numpy as np
+import pytest
 
 import tcement as tc
 
 G = 9.81
+
+
+@pytest.mark.parametrize("plane,direction", [
+    ("xz", (1.0, 0.0)),
+    ("yz", (0.0, 1.0)),
+    ((3.0, 4.0, 0.7), (0.6, 0.8)),  # a horizontal swing direction; its z is ignored
+])
+def test_pendulum_plane_places_the_bob_in_that_vertical_plane(plane, direction):
+    b = tc.SceneBuilder(gravity=(0, 0, -G))
+    pivot, L, a = np.array([0.1, -0.2, 1.0]), 0.5, 0.4
+    bob = b.add_pendulum(pivot=pivot, bob_mass=2.0, length=L, angle=a, plane=plane)
+    e = np.array([direction[0], direction[1], 0.0])
+    # lifted towards -direction, so that it swings towards +direction
+    expect = pivot + L * (-np.sin(a) * e - np.cos(a) * np.array([0.0, 0.0, 1.0]))
+    np.testing.assert_allclose(b.positions()[bob], expect, rtol=0, atol=1e-15)
+    assert b.pendulum == (bob - 1, bob)
+
+
+def test_yz_pendulum_swings_in_its_plane():
+    b = tc.SceneBuilder(gravity=(0, 0, -G))
+    bob = b.add_pendulum(pivot=(0.0, 0.0, 1.0), bob_mass=2.0, length=0.5, angle=0.3, plane="yz")
+    sim = b.finalize(dt=0.5 * b.max_stable_dt(), precision="f64", steps_per_launch=1)
+    ys = []
+    for _ in range(40):
+        sim.step(50)
+        ys.append(sim.positions()[bob, 1])
+    assert np.all(sim.positions()[:, 0] == 0.0)  # nothing ever moves along x
+    assert min(ys) < -0.1 and max(ys) > 0.1  # it swings through the bottom, along y
+    sim.close()
+
 
 
 def test_pendulum_small_angle_period():

@@ -1,7 +1,8 @@
-"""tcement/simulation.py Simulation.fingerprint: every declared fact the dynamics depend on (the
-link table's dynamic columns, the model's scene and drive arrays, the scene's constants) changes
-the fingerprint, and what is declared not to matter does not, so a snapshot of one scene is never
-taken for another."""
+"""tcement/simulation.py Simulation: the fingerprint (every declared fact the dynamics depend on,
+the link table's dynamic columns, the model's scene and drive arrays and the scene's constants,
+changes it, and what is declared not to matter does not, so a snapshot of one scene is never
+taken for another); ``attached_to_supports`` follows the intact cement from a fixed atom;
+``set_positions`` keeps or zeroes the velocities."""
 
 import numpy as np
 import pytest
@@ -91,3 +92,43 @@ def test_a_snapshot_of_a_scene_with_another_column_value_is_refused(sim):
     finally:
         t.fat_h = old
     sim.set_state(snap)
+
+
+def test_attached_to_supports_follows_the_intact_cement_from_the_ceiling():
+    """A fixed ceiling cube, two cubes cemented below it in a chain, a third one uncemented:
+    the chain hangs from the ceiling; pulling the lower chain cube past d_free detaches it."""
+    cube = tc.atoms.cube()
+    b = tc.SceneBuilder(gravity=(0, 0, 0))
+    ceiling = b.add_atom(cube, position=(0, 0, 0.06), fixed=True)
+    c0 = b.add_atom(cube, position=(0, 0, 0.04))
+    c1 = b.add_atom(cube, position=(0, 0, 0.02))
+    c2 = b.add_atom(cube, position=(0, 0, 0.0))
+    b.cement(tc.Cement(stiffness=500.0), contact_distance=0.0105, atom_pairs=[(ceiling, c0), (c0, c1)])
+    sim = b.finalize(dt=1e-4, precision="f64", steps_per_launch=1)
+    assert sim.attached_to_supports() == [c0, c1]
+    assert sim.fragments() == [[c0, c1], [c2]]
+    x = sim.positions()
+    x[b.atom_masses(c1), 2] -= 0.002  # 20 % stretch: beyond d_free
+    sim.set_positions(x, keep_velocities=False)
+    sim.step(1)
+    assert sim.attached_to_supports() == [c0]
+    assert sim.fragments() == [[c0], [c1], [c2]]
+    sim.close()
+
+
+def test_set_positions_keeps_or_zeroes_the_velocities():
+    b = tc.SceneBuilder(gravity=(0, 0, 0))
+    b.add_mass((0.0, 0.0, 0.0), mass=1.0, velocity=(1.0, 2.0, 3.0))
+    b.add_mass((1.0, 0.0, 0.0), mass=1.0, fixed=True)
+    sim = b.finalize(dt=1e-3, precision="f64", steps_per_launch=1)
+    sim.step(10)
+    v = sim.velocities()
+    np.testing.assert_allclose(v[0], (1.0, 2.0, 3.0), rtol=1e-12)
+    x = sim.positions() + [[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    sim.set_positions(x)  # default: velocities kept
+    np.testing.assert_allclose(sim.velocities(), v, rtol=1e-9)
+    sim.set_positions(x, keep_velocities=False)
+    assert np.array_equal(sim.positions(), x) and np.array_equal(sim.velocities(), np.zeros((2, 3)))
+    sim.step(100)
+    assert np.array_equal(sim.positions(), x)  # at rest it stays where it was put
+    sim.close()
