@@ -10,8 +10,14 @@ mass, inverse mass; int: fixed flag, atom id, the CSR start of each of the n + 1
 motion of a driven mass), per CSR entry (real: rest length, stiffness, damping; int: other mass,
 link, type), per link (real: the cement's kc, kr, d_peak, d_break, d_free and its fatigue
 exponent, endurance and hysteresis; int: the two masses), and the driven masses' origins
-(float64, whatever the precision). The state's download
-writes numpy arrays of the fields' own shapes and types (``State.snapshot``).
+(float64, whatever the precision). The state's download writes numpy arrays of the fields'
+own shapes and types (``State.snapshot``, and the per-frame reads of ``State``), and its upload
+writes them back (``State.restore``, ``State.set``, ``State.reset``): a run launches these two
+kernels for its state instead of one Taichi copy kernel per field and direction.
+
+Both state kernels take a ``parts`` argument, a sum of the ``PART_*`` bits, and copy only the
+fields of those parts (a frame's measures read no damped lengths; a write of positions touches
+nothing else), so one compiled kernel serves every use.
 
 (Kept apart from model.py, whose ``from __future__ import annotations`` would turn the kernels'
 parameter annotations into strings, which Taichi does not read.)
@@ -74,54 +80,103 @@ def upload_kernel(model):
     return upload
 
 
-#: The state fields :func:`state_download_kernel` reads, in its arguments' order (``State.snapshot``
-#: falls back to one ``to_numpy`` per field when ``State.FIELDS`` is not this).
+#: The state fields the state kernels copy, in their arguments' order (``State`` falls back to
+#: one ``to_numpy`` / ``from_numpy`` per field when ``State.FIELDS`` is not this).
 STATE_FIELDS = ("anchor", "offset", "disp", "link_state", "link_break_step", "link_break_pos",
                 "link_break_anchor", "entry_dprev", "link_damage", "link_cycle")
+#: The parts of a state the kernels copy (``parts``, a sum of these): positions (anchor, offset,
+#: disp), the per-link state (link_state, link_break_step, link_break_pos, link_break_anchor), the
+#: damped lengths (entry_dprev) and the fatigue counter (link_damage, link_cycle).
+PART_POSITIONS, PART_LINKS, PART_DAMPED, PART_FATIGUE = 1, 2, 4, 8
+PART_ALL = PART_POSITIONS | PART_LINKS | PART_DAMPED | PART_FATIGUE
+#: The fields of each part.
+PARTS = {PART_POSITIONS: ("anchor", "offset", "disp"),
+         PART_LINKS: ("link_state", "link_break_step", "link_break_pos", "link_break_anchor"),
+         PART_DAMPED: ("entry_dprev",), PART_FATIGUE: ("link_damage", "link_cycle")}
 
 
-def state_download_kernel(state):
-    """``download(*arrays)``: every per-step field of ``state`` (``State.FIELDS``, in that order:
-    anchor, offset, disp, link_state, link_break_step, link_break_pos, link_break_anchor,
-    entry_dprev, and the fatigue counter's two buffers link_damage, link_cycle) into numpy arrays
-    of the fields' shapes."""
+def fields_of(parts: int) -> tuple:
+    """The names of the state fields in ``parts`` (a sum of ``PART_*``), in STATE_FIELDS' order."""
+    names = {name for bit, group in PARTS.items() if parts & bit for name in group}
+    return tuple(name for name in STATE_FIELDS if name in names)
+
+
+def _state_sizes(state):
+    """(masses, links, damped entries, fatigue links, rows of the one loop) of ``state``'s fields."""
     na = state.anchor.shape[0]
     nl = state.link_state.shape[0]
     nd = state.entry_dprev.shape[0]
+    nf = state.link_damage.shape[1]
+    return na, nl, nd, nf, max(2 * na, nl, nd, 2 * nf)
+
+
+def state_download_kernel(state):
+    """``download(*arrays, parts)``: the per-step fields of ``state`` (``STATE_FIELDS``, in that
+    order) of the ``parts`` named (``PART_*`` bits) into numpy arrays of the fields' shapes;
+    the arrays of the other parts are not touched (any arrays of the right dimensions and types)."""
+    return _state_copy_kernel(state, False)
+
+
+def state_upload_kernel(state):
+    """``upload(*arrays, parts)``: the mirror of :func:`state_download_kernel`, numpy arrays of
+    the fields' shapes and types into the fields of the ``parts`` named."""
+    return _state_copy_kernel(state, True)
+
+
+def _state_copy_kernel(state, up: bool):
+    """The kernel of either direction: ``up`` from the arrays to the fields, else back."""
+    na, nl, nd, nf, rows = _state_sizes(state)
     A, U, D = state.anchor, state.offset, state.disp
     ls, lstep, lpos, lanc = state.link_state, state.link_break_step, state.link_break_pos, state.link_break_anchor
     dprev = state.entry_dprev
     dmg, cyc = state.link_damage, state.link_cycle
-    nf = state.link_damage.shape[1]
-    rows = max(2 * na, nl, nd, 2 * nf)
 
     @ti.kernel
-    def download(anchor: ti.types.ndarray(), offset: ti.types.ndarray(), disp: ti.types.ndarray(),
-                 link_state: ti.types.ndarray(), link_break_step: ti.types.ndarray(),
-                 link_break_pos: ti.types.ndarray(), link_break_anchor: ti.types.ndarray(),
-                 entry_dprev: ti.types.ndarray(), link_damage: ti.types.ndarray(),
-                 link_cycle: ti.types.ndarray()):
+    def copy(anchor: ti.types.ndarray(), offset: ti.types.ndarray(), disp: ti.types.ndarray(),
+             link_state: ti.types.ndarray(), link_break_step: ti.types.ndarray(),
+             link_break_pos: ti.types.ndarray(), link_break_anchor: ti.types.ndarray(),
+             entry_dprev: ti.types.ndarray(), link_damage: ti.types.ndarray(),
+             link_cycle: ti.types.ndarray(), parts: ti.i32):
         for r in range(rows):
-            if r < na:
+            pos, links, damped, tired = (parts & 1) != 0, (parts & 2) != 0, (parts & 4) != 0, (parts & 8) != 0
+            if pos and r < na:
                 for c in ti.static(range(3)):
-                    anchor[r, c] = A[r][c]
-            if r < 2 * na:
+                    if ti.static(up):
+                        A[r][c] = anchor[r, c]
+                    else:
+                        anchor[r, c] = A[r][c]
+            if pos and r < 2 * na:
                 b, i = r // na, r % na
                 for c in ti.static(range(3)):
-                    offset[b, i, c] = U[b, i][c]
-                    disp[b, i, c] = D[b, i][c]
-            if r < nl:
-                link_state[r] = ls[r]
-                link_break_step[r] = lstep[r]
+                    if ti.static(up):
+                        U[b, i][c], D[b, i][c] = offset[b, i, c], disp[b, i, c]
+                    else:
+                        offset[b, i, c], disp[b, i, c] = U[b, i][c], D[b, i][c]
+            if links and r < nl:
+                if ti.static(up):
+                    ls[r], lstep[r] = link_state[r], link_break_step[r]
+                else:
+                    link_state[r], link_break_step[r] = ls[r], lstep[r]
                 for c in ti.static(range(3)):
-                    link_break_pos[r, c] = lpos[r][c]
-                    link_break_anchor[r, c] = lanc[r][c]
-            if r < nd:
-                entry_dprev[r] = dprev[r]
-            if r < 2 * nf:
+                    if ti.static(up):
+                        lpos[r][c], lanc[r][c] = link_break_pos[r, c], link_break_anchor[r, c]
+                    else:
+                        link_break_pos[r, c], link_break_anchor[r, c] = lpos[r][c], lanc[r][c]
+            if damped and r < nd:
+                if ti.static(up):
+                    dprev[r] = entry_dprev[r]
+                else:
+                    entry_dprev[r] = dprev[r]
+            if tired and r < 2 * nf:
                 b, l = r // nf, r % nf
-                link_damage[b, l] = dmg[b, l]
+                if ti.static(up):
+                    dmg[b, l] = link_damage[b, l]
+                else:
+                    link_damage[b, l] = dmg[b, l]
                 for c in ti.static(range(2)):
-                    link_cycle[b, l, c] = cyc[b, l][c]
+                    if ti.static(up):
+                        cyc[b, l][c] = link_cycle[b, l, c]
+                    else:
+                        link_cycle[b, l, c] = cyc[b, l][c]
 
-    return download
+    return copy

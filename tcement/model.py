@@ -17,6 +17,8 @@ import numpy as np
 import taichi as ti
 
 from . import fieldtrees
+from .device_io import (PART_ALL, PART_DAMPED, PART_FATIGUE, PART_LINKS, PART_POSITIONS, PARTS, STATE_FIELDS,
+                        fields_of as _fields_of, state_download_kernel, state_upload_kernel)
 from . import links as L
 
 
@@ -336,24 +338,23 @@ class State:
         self._tree = fb.finalize()
         self.n = model.n
         self.real_np = np.dtype(np.float32 if model.precision == "f32" else np.float64)
-        self.cur = 0  # buffer of step n; the other one receives step n+1
-        self.step = 0
-        for name, value in self.INITIAL.items():  # (new fields are zero)
-            getattr(self, name).fill(value)
-        self.blowup[None] = np.iinfo(np.int64).max
-        self.set(positions, positions - velocities * dt)
+        self._copy = None  # (download, upload): the state kernels, made at first use
+        self.reset(positions, velocities, dt)
 
     def reset(self, positions: np.ndarray, velocities: np.ndarray, dt: float) -> None:
         """Back to the state of a new one at ``positions`` with ``velocities`` (m/s): every field
         of :attr:`FIELDS` as a new State has it (:attr:`INITIAL`), so a scene reusing these
         fields gives the bits of new ones."""
-        self.cur = 0
+        self.cur = 0  # buffer of step n; the other one receives step n+1
         self.step = 0
-        for name in self.FIELDS:
-            if name not in ("anchor", "offset", "disp"):  # written by set() below
-                getattr(self, name).fill(self.INITIAL.get(name, 0))
+        arrays = self._arrays(PART_ALL)  # (zeros)
+        for name, value in self.INITIAL.items():
+            arrays[name][...] = value
+        self._put_positions(arrays, positions, positions - velocities * dt)
+        self._upload(arrays, PART_ALL)
         self.blowup[None] = np.iinfo(np.int64).max
-        self.set(positions, positions - velocities * dt)
+        self.invalidate()
+        self.dirty = True  # the solver refreshes entry_dprev and the contact lists first
 
     @property
     def b_cur(self) -> int:
@@ -363,16 +364,62 @@ class State:
         """The host wrote device fields: forget the copies read back at this step."""
         self._reads = {}
 
+    # ------------------------------------------------------------------ device copies
+    def _arrays(self, parts: int) -> dict:
+        """Numpy arrays of the fields' shapes and types, zeros, for the fields of ``parts``; the
+        other fields get a one-element stand-in of the same dimensions (the kernels leave it)."""
+        names = _fields_of(parts)
+        out = {}
+        for name in self.FIELDS:
+            shape, dtype = field_layout(getattr(self, name))
+            out[name] = np.zeros(shape if name in names else (1,) * len(shape), dtype)
+        return out
+
+    def _kernels(self):
+        """(download, upload) of :mod:`tcement.device_io`, or None where ``FIELDS`` is not what
+        they copy."""
+        if self.FIELDS != STATE_FIELDS:
+            return None
+        if self._copy is None:
+            self._copy = (state_download_kernel(self), state_upload_kernel(self))
+        return self._copy
+
+    def _download(self, parts: int) -> dict:
+        """The fields of ``parts`` read back in one launch (numpy, the fields' shapes and types)."""
+        kernels = self._kernels()
+        if kernels is None:  # fields the kernels do not know: one to_numpy each
+            return {name: getattr(self, name).to_numpy() for name in _fields_of(parts)}
+        arrays = self._arrays(parts)
+        kernels[0](*(arrays[name] for name in self.FIELDS), parts)
+        return {name: arrays[name] for name in _fields_of(parts)}
+
+    def _upload(self, arrays: dict, parts: int) -> None:
+        """Write the fields of ``parts`` from ``arrays`` (numpy, the fields' shapes) in one launch."""
+        names = _fields_of(parts)
+        kernels = self._kernels()
+        if kernels is None:
+            for name in names:
+                getattr(self, name).from_numpy(np.asarray(arrays[name]))
+            return
+        stand_in = self._arrays(0)
+        kernels[1](*(np.ascontiguousarray(arrays[name], stand_in[name].dtype) if name in names else stand_in[name]
+                     for name in self.FIELDS), parts)
+
     def _read(self, name: str) -> np.ndarray:
-        """One read back of a field per step (every measure of a frame shares it)."""
+        """One read back of the state per step, which every measure of a frame shares: positions,
+        links and the fatigue counter in one launch (the damped lengths apart, when asked)."""
         reads = getattr(self, "_reads", None)
         if reads is None or reads.get("_at") != (self.step, self.cur):
             reads = self._reads = {"_at": (self.step, self.cur)}
         if name not in reads:
-            arr = getattr(self, name).to_numpy()
-            if name in ("offset", "disp"):
-                arr = arr[self.b_cur, : self.n]
-            reads[name] = arr
+            parts = PART_DAMPED if name in PARTS[PART_DAMPED] else (
+                PART_POSITIONS | PART_LINKS | (PART_FATIGUE if self.has_fatigue else 0))
+            got = self._download(parts)
+            for k in ("offset", "disp"):
+                if k in got:
+                    got[k] = got[k][self.b_cur, : self.n]
+            for k, arr in got.items():
+                reads.setdefault(k, arr)
         return reads[name]
 
     def positions(self) -> np.ndarray:
@@ -396,8 +443,12 @@ class State:
     def break_positions(self, nl: int) -> np.ndarray:
         """Where each link broke (midpoint of its two masses then), (nl, 3) float64, m; rows of
         intact links are meaningless."""
-        return (self.link_break_pos.to_numpy()[:nl].astype(np.float64)
-                + self.link_break_anchor.to_numpy()[:nl].astype(np.float64))
+        return (self._read("link_break_pos")[:nl].astype(np.float64)
+                + self._read("link_break_anchor")[:nl].astype(np.float64))
+
+    def break_steps(self, nl: int) -> np.ndarray:
+        """The step at which each link broke, -1 while intact, (nl,) int32."""
+        return self._read("link_break_step")[:nl].copy()
 
     def link_states(self, nl: int) -> np.ndarray:
         return self._read("link_state")[:nl].copy()
@@ -414,6 +465,15 @@ class State:
     def set(self, x_now: np.ndarray, x_prev: np.ndarray) -> None:
         """Write X(n) and X(n-1) (m, float64): the anchor becomes X(n) rounded to the model's
         precision, the offset the rounding residual, and D(n) = X(n) - X(n-1) rounded once."""
+        arrays = self._arrays(PART_POSITIONS)
+        self._put_positions(arrays, x_now, x_prev)
+        self._upload(arrays, PART_POSITIONS)
+        self.invalidate()
+        self.dirty = True  # the solver refreshes entry_dprev and the contact lists first
+
+    def _put_positions(self, arrays: dict, x_now, x_prev) -> None:
+        """Write X(n) and X(n-1), split as :meth:`set` says, into ``arrays``' anchor, offset and
+        disp (zeros, the fields' shapes): buffer ``cur`` holds them, the other stays zero."""
         x_now = np.asarray(x_now, np.float64)
         disp = x_now - np.asarray(x_prev, np.float64)
         rt = self.real_np
@@ -422,44 +482,24 @@ class State:
         else:
             lo, hi = (x_now.min(0), x_now.max(0)) if len(x_now) else (np.zeros(3), np.zeros(3))
             anchor = np.broadcast_to((0.5 * (lo + hi)).astype(rt), x_now.shape)
-        shape = (max(self.n, 1), 3)
-        a = np.zeros(shape, rt)
-        a[: self.n] = anchor
-        off = np.zeros((2,) + shape, rt)
-        off[self.b_cur, : self.n] = (x_now - anchor.astype(np.float64)).astype(rt)
-        d = np.zeros((2,) + shape, rt)
-        d[self.b_cur, : self.n] = disp.astype(rt)
-        self.anchor.from_numpy(a)
-        self.offset.from_numpy(off)
-        self.disp.from_numpy(d)
-        self.invalidate()
-        self.dirty = True  # the solver refreshes entry_dprev and the contact lists first
+        b = self.b_cur
+        arrays["anchor"][: self.n] = anchor
+        arrays["offset"][b, : self.n] = (x_now - anchor.astype(np.float64)).astype(rt)
+        arrays["disp"][b, : self.n] = disp.astype(rt)
 
     def snapshot(self) -> dict:
         """Every per-step field (numpy, the model's precision), the buffer index, step and
         blow-up code: what :meth:`restore` needs to continue bit for bit."""
-        out = {}
-        for name in self.FIELDS:
-            shape, dtype = field_layout(getattr(self, name))
-            out[name] = np.zeros(shape, dtype)
-        from .device_io import STATE_FIELDS, state_download_kernel
-
-        if self.FIELDS == STATE_FIELDS:  # one kernel reads them all (a to_numpy compiles one per field)
-            if getattr(self, "_download", None) is None:
-                self._download = state_download_kernel(self)
-            self._download(*(out[name] for name in self.FIELDS))
-        else:  # fields the download kernel does not know (yet): one by one
-            out = {name: getattr(self, name).to_numpy() for name in self.FIELDS}
+        out = self._download(PART_ALL)
         out.update(cur=int(self.cur), step=int(self.step), blowup=int(self.blowup[None]))
         return out
 
     def restore(self, snap: dict, check=None) -> None:
-        """Load a :meth:`snapshot` (``check(field, array, name)`` may validate each array)."""
-        for name in self.FIELDS:
-            f = getattr(self, name)
-            if check is not None:
-                check(f, snap[name], name)
-            f.from_numpy(np.asarray(snap[name]))
+        """Load a :meth:`snapshot` (``check(field, array, name)`` may validate each array first)."""
+        if check is not None:
+            for name in self.FIELDS:
+                check(getattr(self, name), snap[name], name)
+        self._upload(snap, PART_ALL)
         self.cur, self.step = int(snap["cur"]), int(snap["step"])
         self.blowup[None] = int(snap["blowup"])
         self.invalidate()

@@ -386,11 +386,8 @@ class Simulation:
             raise stability.UnstableTimeStep(
                 f"cementing would make the time step {self.dt:.6g} s unstable (bound "
                 f"{report.dt_max:.6g} s at mass {report.mass}); use softer cement or a smaller dt")
-        per_link = {name: getattr(self.state, name).to_numpy()[:nl_old] for name in State.LINK_FIELDS}
+        old = self.state.snapshot()
         had_fatigue = self.model.has_fatigue
-        buffered = ({name: getattr(self.state, name).to_numpy()[:, :nl_old] for name in State.LINK_BUFFERED_FIELDS}
-                    if had_fatigue else {})
-        step, blow = self.state.step, int(self.state.blowup[None])
         steps_per_launch = self.solver.fused
         precision, anchors = self.model.precision, self.state.anchors
         from . import slots
@@ -403,21 +400,14 @@ class Simulation:
             np.zeros_like(x))
         self.execution = info
         self.state.set(x, xp)
-        self.state.step = step
-        self.state.blowup[None] = blow
-        for name, arr in per_link.items():  # the old links keep their state; new ones start intact
-            f = getattr(self.state, name)
-            if nl_old:
-                buf = f.to_numpy()
-                buf[:nl_old] = arr
-                f.from_numpy(buf)
-        if self.model.has_fatigue:
-            for name, arr in buffered.items():  # the fatigue counters of the old links, both buffers
-                f = getattr(self.state, name)
-                buf = f.to_numpy()
-                buf[:, :nl_old] = arr
-                f.from_numpy(buf)
-        self.state.invalidate()
+        snap = self.state.snapshot()
+        snap.update(step=old["step"], blowup=old["blowup"])
+        for name in State.LINK_FIELDS:  # the old links keep their state; new ones start intact
+            snap[name][:nl_old] = old[name][:nl_old]
+        if had_fatigue and self.model.has_fatigue:
+            for name in State.LINK_BUFFERED_FIELDS:  # the fatigue counters of the old links, both buffers
+                snap[name][:, :nl_old] = old[name][:, :nl_old]
+        self.state.restore(snap)
         self.state.dirty = True  # the damped lengths and the contact lists of these positions
         self._report = report
         return new
@@ -474,7 +464,7 @@ class Simulation:
         reached its free zone; "fatigue": its damage reached 1), sorted by step."""
         nl = self.model.nl
         tired = self.damages() >= 1.0
-        step = self.state.link_break_step.to_numpy()[:nl]
+        step = self.state.break_steps(nl)
         pos = self.state.break_positions(nl)
         sel = np.nonzero(step >= 0)[0]
         sel = sel[np.lexsort((sel, step[sel]))]

@@ -224,7 +224,7 @@ class TrajectoryWriter:
     def _write_breaks(self) -> None:
         nl = int(self.sim.model.nl)
         if nl:
-            bs = self.sim.state.link_break_step.to_numpy()[:nl].astype(np.int64)
+            bs = self.sim.state.break_steps(nl).astype(np.int64)
             self.f["links/break_step"][...] = bs
 
     def labels_of(self, atoms: np.ndarray, labels: np.ndarray) -> np.ndarray:
