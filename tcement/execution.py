@@ -15,6 +15,12 @@ the measurement can be careful: the two candidates are timed in alternation, sev
 rarely all of them). The parallel kernel is not even compiled when a parallel step could not be
 faster: a serial step is shorter than half of one loop dispatch (measured at the same time)
 beyond its share of the cores.
+
+A close call is measured again: when the faster mode won by less than ``CLOSE``, the next
+processes of that shape on this machine (up to ``MEASUREMENTS`` measurements in all) time both
+again, and the best time of each mode over every measurement decides. One measurement taken while
+the machine was busy (which slows a parallel step more than a serial one) then does not decide
+for good between two modes that are near each other.
 """
 
 from __future__ import annotations
@@ -32,6 +38,10 @@ ROUNDS = 4
 #: fraction of one loop dispatch (the probe measures dispatch on near-empty loops, a little more
 #: than the step kernel pays: measured 60-90 us against 40 on the 1,600-mass lattice here).
 DISPATCH_MARGIN = 0.5
+#: A race won by less than this fraction of the faster time is a close call, measured again by
+#: later processes until it has been measured MEASUREMENTS times.
+CLOSE = 0.10
+MEASUREMENTS = 3
 
 
 def _snapshot(state) -> dict:
@@ -177,7 +187,7 @@ def choose(builder, precision, steps_per_launch, arch="cpu", threads=None, execu
         info.update(known, reason=known["reason"] + " (measured on this scene's shape earlier in this process)")
         return info
     stored = _stored_choice(_disk_key(key))
-    if stored is not None:
+    if stored is not None and not close_call(stored):
         info.update(stored, reason=stored["reason"] + " (measured on this machine before: "
                                                       f"{usercache.cache_dir()})")
         _CHOICES[key] = dict(info)
@@ -227,16 +237,24 @@ def make_solver(model, state, dt, steps_per_launch, builder, arch="cpu", threads
         par.compile()
         t_ser, t_par = _race(ser, par, state, snap, fused)
         _restore(state, snap)
+        prior = _stored_choice(disk)  # a close call measured before: the best of every measurement
+        count = 1
+        if prior is not None and close_call(prior):
+            t_ser = min(t_ser, prior["serial_us_per_step"] * 1e-6)
+            t_par = min(t_par, prior["parallel_us_per_step"] * 1e-6)
+            count = int(prior.get("measurements", 1)) + 1
         info["serial_us_per_step"] = round(t_ser * 1e6, 2)
         info["parallel_us_per_step"] = round(t_par * 1e6, 2)
+        info["measurements"] = count
+        best_of = f" (best of {count} measurements)" if count > 1 else ""
         if t_ser <= t_par:
             keep, drop = ser, par
             info.update(mode="serial", reason=f"measured: serial {t_ser * 1e6:.1f} us/step against parallel "
-                                              f"{t_par * 1e6:.1f}")
+                                              f"{t_par * 1e6:.1f}{best_of}")
         else:
             keep, drop = par, ser
             info.update(mode="parallel", reason=f"measured: parallel {t_par * 1e6:.1f} us/step against serial "
-                                                f"{t_ser * 1e6:.1f}")
+                                                f"{t_ser * 1e6:.1f}{best_of}")
         drop.destroy()
     _reset(keep, capacity)
     _CHOICES[key] = dict(info)
@@ -273,6 +291,15 @@ def _disk_key(key: tuple) -> str:
     return "|".join(str(v) for v in key[1:]) + f"|threads={runtime_threads()}|code={_kernel_sources()}"
 
 
+def close_call(entry: dict) -> bool:
+    """Whether a stored choice is a race won by less than CLOSE that has been measured fewer than
+    MEASUREMENTS times (the next process of its shape measures it again)."""
+    ts, tp = entry.get("serial_us_per_step"), entry.get("parallel_us_per_step")
+    if not isinstance(ts, (int, float)) or not isinstance(tp, (int, float)) or min(ts, tp) <= 0:
+        return False  # decided without a race (a parallel step could not be faster)
+    return int(entry.get("measurements", 1)) < MEASUREMENTS and abs(ts - tp) < CLOSE * min(ts, tp)
+
+
 def _stored_choice(disk: str) -> dict | None:
     got = usercache.get(KIND, disk)
     if isinstance(got, dict) and got.get("mode") in ("serial", "parallel") and isinstance(got.get("reason"), str):
@@ -292,4 +319,4 @@ def runtime_threads() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-__all__ = ["EXECUTIONS", "choose", "make_solver", "dispatch_cost", "runtime_threads"]
+__all__ = ["EXECUTIONS", "choose", "make_solver", "dispatch_cost", "runtime_threads", "close_call"]

@@ -55,6 +55,7 @@ def test_a_measured_choice_is_kept_on_disk_and_a_later_process_compiles_only_its
 
     monkeypatch.setenv("TCEMENT_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(execution, "_CHOICES", {})
+    monkeypatch.setattr(execution, "CLOSE", 0.0)  # no close call measured again (tested below)
     timed, built = [], []
     orig_time, orig_init = execution._time_per_step, S.Solver.__init__
 
@@ -86,6 +87,49 @@ def test_a_measured_choice_is_kept_on_disk_and_a_later_process_compiles_only_its
     monkeypatch.setattr(execution, "_SOURCES", ["other kernels"])
     b.finalize(dt=1e-4, steps_per_launch=3)
     assert timed and len(usercache.load(execution.KIND)) == 2
+
+
+def _scripted_races(monkeypatch, tmp_path, times):
+    """Finalize the same small scene in one new process after another (nothing in memory, one
+    cache folder), the races between serial and parallel returning ``times`` in turn (seconds per
+    step); the execution info of each, and how many races each ran."""
+    monkeypatch.setenv("TCEMENT_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(execution, "dispatch_cost", lambda: 0.0)  # a parallel step could always win
+    monkeypatch.setattr(execution, "runtime_threads", lambda: 2)
+    script = iter(times)
+    raced = []
+    monkeypatch.setattr(execution, "_race", lambda a, b, state, snap, unit: raced.append(1) or next(script))
+    b = tc.SceneBuilder()
+    b.add_atom(tc.atoms.cube(mesh=0.02), position=(0.0, 0.0, 0.011))
+    infos, races = [], []
+    for _ in range(len(times) + 1):
+        monkeypatch.setattr(execution, "_CHOICES", {})  # a new process
+        before = len(raced)
+        sim = b.finalize(dt=1e-4, steps_per_launch=3)
+        infos.append(sim.execution)
+        races.append(len(raced) - before)
+        sim.close()
+    return infos, races
+
+
+def test_a_close_call_is_measured_again_and_the_best_times_decide(monkeypatch, tmp_path):
+    """Serial won by 5 %: the next process measures again; with parallel at its best 10 % under
+    serial's best of both measurements, parallel is chosen and no later process measures."""
+    infos, races = _scripted_races(monkeypatch, tmp_path, [(100e-6, 105e-6), (120e-6, 90e-6)])
+    assert races == [1, 1, 0]
+    assert infos[0]["mode"] == "serial" and infos[0]["measurements"] == 1
+    assert infos[1]["mode"] == "parallel" and infos[1]["measurements"] == 2
+    assert (infos[1]["serial_us_per_step"], infos[1]["parallel_us_per_step"]) == (100.0, 90.0)
+    assert "best of 2 measurements" in infos[1]["reason"]
+    assert infos[2]["mode"] == "parallel" and "measured on this machine before" in infos[2]["reason"]
+
+
+def test_a_close_call_is_measured_at_most_three_times(monkeypatch, tmp_path):
+    """Three close races; the fourth process takes the best of the three for each mode."""
+    infos, races = _scripted_races(monkeypatch, tmp_path, [(100e-6, 101e-6), (99e-6, 102e-6), (101e-6, 103e-6)])
+    assert races == [1, 1, 1, 0]
+    assert [i["mode"] for i in infos] == ["serial"] * 4 and infos[2]["measurements"] == 3
+    assert (infos[3]["serial_us_per_step"], infos[3]["parallel_us_per_step"]) == (99.0, 101.0)
 
 
 def test_a_blow_up_stops_every_execution_after_the_same_step():
