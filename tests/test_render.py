@@ -303,7 +303,8 @@ def test_renderer_options_are_checked(cube):
         assert SharedWindow.opened == opened + 3  # 80x60, 64x48 again, 80x60 again
     assert c.render(sim).shape == (60, 80, 3)
     c.close()
-    assert SharedWindow.entry is None and not SharedWindow.users  # the window goes with the last one
+    # the window stays open, unused, for the next renderer of its size (tests/test_render_warm.py)
+    assert SharedWindow.idle() and SharedWindow.entry["size"] == (80, 60) and not SharedWindow.users
 
 
 def hue_at(img, px, py):

@@ -9,6 +9,14 @@ own size, and a renderer finding the window at another size when it draws opens 
 again (:meth:`SharedWindow.use`): renderers of any sizes may be open at once, as a notebook that
 re-runs a cell leaves them, each switch of size costing a window's opening. A viewer's visible
 window excludes the hidden one.
+
+The hidden window outlives its last renderer: it stays open, idle, for the next renderer of its
+size in this process (a warm sweep worker's next cell, a second ``tc.run_scene``, a notebook cell
+run again), which then draws with the window's Vulkan set-up and GGUI's pipelines as they are
+instead of opening a window and building them again (on lavapipe that is most of a still's cost
+beyond its drawing: about 0.1 s on the 2-core machine). It is closed when a renderer of another
+size or a viewer needs the window, when Taichi is initialised again (a GGUI window holds the
+program it was opened with), and at exit.
 Dear ImGui writes ``imgui.ini`` into the working directory when a window goes (at destroy, or at
 exit for a window never destroyed), so windows are destroyed from a scratch directory.
 """
@@ -20,6 +28,7 @@ import tempfile
 
 import taichi as ti
 
+from .. import runtime
 from .vulkan import INSTALL_HINT, RenderUnavailable
 
 
@@ -63,7 +72,7 @@ class SharedWindow:
                                "before rendering offscreen")
         size = (int(size[0]), int(size[1]))
         e = cls.entry
-        if e is not None and e["size"] == size:
+        if e is not None and e["size"] == size and e["generation"] == runtime.generation():
             return e
         if e is not None:
             cls.entry = None
@@ -74,19 +83,30 @@ class SharedWindow:
         except Exception as err:  # GGUI raises RuntimeError("Vulkan must be available for GGUI") etc.
             raise RenderUnavailable(
                 f"rendering disabled: GGUI could not open an offscreen window ({err}); {INSTALL_HINT}") from None
-        cls.entry = {"window": window, "canvas": canvas, "scene": scene, "size": size}
+        cls.entry = {"window": window, "canvas": canvas, "scene": scene, "size": size,
+                     "generation": runtime.generation()}
         cls.opened += 1
         return cls.entry
 
     @classmethod
     def release(cls, size) -> None:
-        """A renderer of ``size`` closes; the hidden window goes with the last renderer."""
+        """A renderer of ``size`` closes; the hidden window stays open for the next one (see the
+        module doc)."""
         size = (int(size[0]), int(size[1]))
         if cls.users.get(size, 0) > 0:
             cls.users[size] -= 1
             if not cls.users[size]:
                 del cls.users[size]
-        if not cls.users and cls.entry is not None:
+
+    @classmethod
+    def idle(cls) -> bool:
+        """The hidden window is open and no renderer uses it."""
+        return cls.entry is not None and not cls.users
+
+    @classmethod
+    def close_idle(cls) -> None:
+        """Close the hidden window if no renderer uses it."""
+        if cls.idle():
             e, cls.entry = cls.entry, None
             destroy_window(e["window"])
 
@@ -96,6 +116,7 @@ class SharedWindow:
         offscreen renderer or another viewer holds the process's window."""
         if cls.visible is not None:
             raise RuntimeError(f"{cls.visible} is open; GGUI allows one window per process, so close it first")
+        cls.close_idle()
         if cls.entry is not None:
             w, h = cls.entry["size"]
             raise RuntimeError(f"an offscreen Renderer of {w}x{h} pixels is open; GGUI allows one window per "

@@ -53,6 +53,7 @@ class _Render:
         self.frame_s = 0.0
         self.count = 0
         self.replayed = 0  # frames written before a resume, fed to the video again
+        self._camera = None  # the camera of the next picture, when it is not the drawing's yet
         o = cfg.output
         try:
             from ..render import Renderer, rendering_available
@@ -88,9 +89,9 @@ class _Render:
         return self.renderer is not None
 
     def image(self, sim):
-        if self.renderer is None:
-            return None
         t0 = time.perf_counter()
+        if self.renderer is None or not self._set_camera():
+            return None
         try:
             img = self.renderer.render(sim)
         except Exception as e:
@@ -101,15 +102,27 @@ class _Render:
         self.count += 1
         return img
 
+    def _set_camera(self) -> bool:
+        """Give the drawing the camera of the frame to draw, if it changed since the last picture.
+        False when that stopped the rendering."""
+        camera, self._camera = self._camera, None
+        if camera is None:
+            return True
+        try:
+            self.renderer.drawing.set_camera(camera)
+        except Exception as e:
+            self.log(f"rendering stopped: {type(e).__name__}: {e}")
+            self.close(discard=True)
+            return False
+        return True
+
     def add(self, sim, camera=None) -> None:
-        """Draw and write the next frame, seen by ``camera`` (default: the renderer's)."""
+        """Draw and write the next frame, seen by ``camera`` (default: the renderer's). Without
+        frames or a video to write, only the camera is kept, for the still drawn after the last
+        frame: the drawing's ground follows a camera only when a picture is drawn (a few ms a
+        frame on the 2-core machine)."""
         if self.renderer is not None and camera is not None:
-            try:
-                self.renderer.drawing.set_camera(camera)  # (also for a still drawn after the last frame)
-            except Exception as e:
-                self.log(f"rendering stopped: {type(e).__name__}: {e}")
-                self.close(discard=True)
-                return
+            self._camera = camera
         if self.writer is None:
             return
         img = self.image(sim)
