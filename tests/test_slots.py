@@ -40,10 +40,10 @@ def test_a_slot_whose_grid_grew_serves_the_next_scene_of_its_shape_with_the_same
     assert first[4] != slots.shape_key(_clumped(), "f64", "shared", "serial", 9, False)  # it waits as grown
     before = len(compiled)
     again = run()
-    # the grown slot: no step kernel compiled (only a slot's first refill compiles its small fills);
-    # the growth freed the first grid's fields, and freeing them (which clears every compiled
-    # kernel in Taichi) waits in tcement.fieldtrees
-    assert again[2] == "reused" and not [k for k in compiled[before:] if "fill" not in k]
+    # the grown slot: no kernel compiled (its state is reset by the copy kernels compiled with it); the
+    # growth freed the first grid's fields, and freeing them (which clears every compiled kernel
+    # in Taichi) waits in tcement.fieldtrees
+    assert again[2] == "reused" and compiled[before:] == []
     assert again[3] == 0  # its grid was large enough from the start
     before = len(compiled)
     third = run()
@@ -51,6 +51,37 @@ def test_a_slot_whose_grid_grew_serves_the_next_scene_of_its_shape_with_the_same
     for out in (again, third):
         assert np.array_equal(out[0], first[0]) and np.array_equal(out[1], first[1])
     slots.clear()
+
+
+def test_a_reused_state_starts_as_a_new_one(compiled_kernels):
+    """A closed simulation's state, reused by the next scene of its shape, holds what a new state
+    holds (no break step -1, every other per-step field 0 but the positions) whatever its last
+    run left in it, and clearing it compiles nothing."""
+    from tcement import slots
+    from tcement.model import State
+
+    slots.clear()
+
+    def snap(sim):
+        s = sim.state.snapshot()
+        return {k: s[k] for k in State.FIELDS}
+
+    sim = _clumped().finalize(dt=1e-4, precision="f64", execution="serial", check_stability=False)
+    new = snap(sim)
+    assert np.all(new["link_break_step"] == -1)
+    assert not any(np.any(new[k]) for k in State.FIELDS if k not in ("anchor", "offset", "disp", "link_break_step"))
+    sim.step(50)
+    for f in State.FIELDS[3:]:  # what a run leaves: breaks, damage, damped lengths
+        getattr(sim.state, f).fill(3)
+    sim.close()
+    compiled_kernels.clear()
+    sim = _clumped().finalize(dt=1e-4, precision="f64", execution="serial", check_stability=False)
+    assert sim.execution["kernels"] == "reused" and compiled_kernels == []
+    again = snap(sim)
+    sim.close()
+    slots.clear()
+    for k in State.FIELDS:
+        assert np.array_equal(again[k], new[k]), k
 
 
 def test_freed_fields_wait_so_a_warm_slot_keeps_its_compiled_kernels(compiled_kernels):
