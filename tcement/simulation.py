@@ -347,14 +347,15 @@ class Simulation:
         states = self.link_states()
         env = self.solver.env
 
-        def pot(xx, t):
-            parts = {"links": float(np.sum(link_energies(self.model.links, xx, states))),
-                     "gravity": -float(np.sum(m[mobile] * (xx[mobile] @ self.model.gravity)))}
-            if env is not None and env.active:
-                parts.update(env.energies(xx, v, t))
-            return parts
+        def pot(xx):
+            return {"links": float(np.sum(link_energies(self.model.links, xx, states))),
+                    "gravity": -float(np.sum(m[mobile] * (xx[mobile] @ self.model.gravity)))}
 
-        a, b = pot(x, self.time), pot(xp, self.time - self.dt)
+        a, b = pot(x), pot(xp)
+        if env is not None and env.active:
+            ea, eb = env.energies_both(x, xp, self.time, self.time - self.dt)
+            a.update(ea)
+            b.update(eb)
         out = {"kinetic": kin}
         out.update({k: 0.5 * (a[k] + b[k]) for k in a})
         out["potential"] = sum(v_ for k_, v_ in out.items() if k_ != "kinetic")

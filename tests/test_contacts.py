@@ -189,3 +189,25 @@ def test_serial_fused_and_single_launches_give_the_same_bits_through_device_rebu
     assert rebuilds == [rebuilds[0]] * 3  # the same exact criterion, whatever the launches
     for s in sims:
         s.close()
+
+
+def test_one_search_finds_the_contacts_and_energies_of_both_positions():
+    """A frame's energy needs the contacts at X(n) and at X(n-1): one search at X(n), widened by
+    the largest move, gives the pairs (same order) and energies (same bits) of two searches, for
+    small and big masses, while the two sets differ."""
+    b = random_contact_scene(5, "grid")
+    b.set_radius([40], 0.03)  # a big mass (a bob) among the small ones
+    sim = b.finalize(dt=1e-4, precision="f64", check_stability=False)
+    c = sim.solver.env.contacts
+    assert len(c.big_np) == 1
+    x = sim.positions()
+    rng = np.random.default_rng(1)
+    for scale in (0.2, 0.45):  # moves up to this many small contact radii
+        xp = x + rng.uniform(-1, 1, x.shape) * scale * RADIUS / np.sqrt(3)
+        p, pp = c.pairs_numpy_both(x, xp)
+        want, want_p = c.pairs_numpy(x), c.pairs_numpy(xp)
+        assert np.array_equal(p, want) and np.array_equal(pp, want_p)
+        assert len({tuple(q) for q in want} ^ {tuple(q) for q in want_p}) >= 2
+        assert np.any(want == 40) and np.any(want_p == 40)
+        assert c.energy_both(x, xp) == (c.energy(x), c.energy(xp))
+    sim.close()

@@ -125,7 +125,7 @@ def test_a_worker_killed_mid_cell_is_replaced_and_the_sweep_completes(tiny, tmp_
     def go():
         try:
             box["df"] = tcement.sweep(tiny, vary={"cement.peak_ratio": [1.002, 1.08]}, client=client, out=out,
-                                      set=["simulation.duration=3.0"], outputs=NO_STILL, log=lambda m: None)
+                                      set=["simulation.duration=6.0"], outputs=NO_STILL, log=lambda m: None)
         except BaseException as e:  # noqa: BLE001
             box["err"] = e
 
@@ -139,7 +139,7 @@ def test_a_worker_killed_mid_cell_is_replaced_and_the_sweep_completes(tiny, tmp_
             victim = sorted(busy)[0]
         time.sleep(0.2)
     assert victim is not None, "no cell started"
-    time.sleep(1.0)  # in the middle of the cell (warm or not, it lasts several seconds)
+    time.sleep(0.3)  # in the middle of the cell (a warm cell of 3 s simulated ended within a 1 s wait)
     busy = {w for w, ks in client.processing().items() if any("tcement-cell" in str(k) for k in ks)}
     assert victim in busy, "the cell ended before the worker could be killed: make it longer"
     pid = client.run(os.getpid, workers=[victim])[victim]

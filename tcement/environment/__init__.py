@@ -118,6 +118,15 @@ class Environment:
             out["contacts"] = float(self.contacts.energy(x))
         return out
 
+    def energies_both(self, x, xp, t: float, tp: float) -> tuple:
+        """:meth:`energies` at ``x``, time ``t`` and at the previous positions ``xp``, time
+        ``tp``: the same two dicts, with one search for the contacts of both."""
+        a, b = self.supports.energies(x, t), self.supports.energies(xp, tp)
+        if self.has_contacts:
+            ea, eb = self.contacts.energy_both(x, xp)
+            a["contacts"], b["contacts"] = float(ea), float(eb)
+        return a, b
+
 
 def contact_pairs_numpy(env, x):
     """Contact pairs (i<j) of ``env`` at ``x`` (numpy; see ContactGrid.pairs_numpy)."""

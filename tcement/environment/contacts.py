@@ -281,8 +281,25 @@ class ContactGrid:
 
     # ------------------------------------------------------------------ numpy side
     def pairs_numpy(self, x) -> np.ndarray:
-        """Contact pairs (i<j) at ``x`` by a KD-tree search: different atoms, closer than
-        r_i + r_j, both colliding, not joined by an intact cement link. For tests and energy."""
+        """Contact pairs (i<j) at ``x`` by a grid search: different atoms, closer than r_i + r_j,
+        both colliding, not joined by an intact cement link; sorted by (i, j). For tests and energy."""
+        return self._touching(self._candidates(x, 0.0), x)
+
+    def pairs_numpy_both(self, x, xp) -> tuple:
+        """:meth:`pairs_numpy` at ``x`` and at ``xp`` (the previous positions), from one search:
+        the pairs within reach at ``x`` widened by the largest move between the two, then the
+        exact test at each. The same pairs, in the same order, as two calls (a frame's energy
+        needs both; the search is most of the measures' time)."""
+        idx = np.nonzero(self.collide_np)[0]
+        move = float(np.sqrt(np.max(np.einsum("ij,ij->i", x[idx] - xp[idx], x[idx] - xp[idx])))) if len(idx) else 0.0
+        if not np.isfinite(move) or move > 0.5 * float(self.radius_np.max(initial=0.0)):
+            return self.pairs_numpy(x), self.pairs_numpy(xp)  # far apart: two searches cost less
+        cand = self._candidates(x, 2.0 * move * (1.0 + 1e-6) + 1e-12)
+        return self._touching(cand, x), self._touching(cand, xp)
+
+    def _candidates(self, x, slack: float) -> np.ndarray:
+        """Pairs (i<j, sorted) of colliding masses of different atoms, not joined by an intact
+        cement link, whose distance at ``x`` may be below r_i + r_j + ``slack`` (m)."""
         r = self.radius_np
         idx = np.nonzero(self.collide_np)[0]
         if len(idx) < 2:
@@ -294,10 +311,11 @@ class ContactGrid:
         # radius (a search at the bob's would bring in most pairs inside each atom)
         big = np.isin(idx, self.big_np)
         small = idx[~big]
-        p = small[pairs_within(x[small], 2.0 * r[small].max())] if len(small) > 1 else np.zeros((0, 2), np.int64)
+        p = (small[pairs_within(x[small], 2.0 * r[small].max() + slack)] if len(small) > 1
+             else np.zeros((0, 2), np.int64))
         extra = []
         for b in idx[big]:
-            near = idx[np.linalg.norm(x[idx] - x[b], axis=1) < r[idx] + r[b]]
+            near = idx[np.linalg.norm(x[idx] - x[b], axis=1) < r[idx] + r[b] + slack]
             near = near[near != b]
             extra.append(np.column_stack([np.minimum(near, b), np.maximum(near, b)]))
         if extra:
@@ -306,9 +324,7 @@ class ContactGrid:
         if not len(p):
             return p
         atom = self.model.np["atom"]
-        d = np.linalg.norm(x[p[:, 0]] - x[p[:, 1]], axis=1)
-        keep = (atom[p[:, 0]] != atom[p[:, 1]]) & (d < r[p[:, 0]] + r[p[:, 1]])
-        p = p[keep]
+        p = p[atom[p[:, 0]] != atom[p[:, 1]]]
         t = self.model.links
         if t.count and np.any(t.type == L.CEMENT) and len(p):
             st = S.link_states(t.count)
@@ -318,9 +334,24 @@ class ContactGrid:
             p = p[~np.isin(p[:, 0] * n + p[:, 1], bp[:, 0] * n + bp[:, 1])]
         return p
 
+    def _touching(self, p, x) -> np.ndarray:
+        """The pairs of ``p`` closer than r_i + r_j at ``x``."""
+        if not len(p):
+            return p
+        r = self.radius_np
+        d = np.linalg.norm(x[p[:, 0]] - x[p[:, 1]], axis=1)
+        return p[d < r[p[:, 0]] + r[p[:, 1]]]
+
     def energy(self, x) -> float:
         """Elastic energy (J) of the contacts at ``x``."""
-        p = self.pairs_numpy(x)
+        return self._energy_of(self.pairs_numpy(x), x)
+
+    def energy_both(self, x, xp) -> tuple:
+        """:meth:`energy` at ``x`` and at ``xp`` (the previous positions), from one search."""
+        p, pp = self.pairs_numpy_both(x, xp)
+        return self._energy_of(p, x), self._energy_of(pp, xp)
+
+    def _energy_of(self, p, x) -> float:
         if not len(p):
             return 0.0
         r = self.radius_np
