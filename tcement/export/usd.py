@@ -62,7 +62,7 @@ def write_usd(traj, frames, path, points: bool = False) -> None:
     pend_atoms = {int(traj.atom[m]) for m in pend}
     ids = traj.atom_ids
     r = traj.contact_radius
-    rest_len = traj.link_rest[traj.link_type != 3]
+    rest_len = traj.link_rest[traj.link_type != CEMENT]
     ref = float(np.median(rest_len)) if len(rest_len) else 0.01
     width = np.where(r > 0, 2.0 * r, 0.3 * ref)
 
