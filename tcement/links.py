@@ -43,7 +43,8 @@ class LinkParams:
     Each type also carries its force law in float64 numpy, over the links ``s`` (an index array)
     of a :class:`tcement.builder.LinkTable` ``t``: :meth:`law_force` (the oracle the reference
     step uses), :meth:`law_energy` (the run's energy balance) and :meth:`law_max_slope` (the
-    stability bound). The step kernels implement the same formulas (``Solver``'s link switch).
+    stability bound). The step kernels implement the same formulas, one device force func per
+    type (``tcement.step_funcs.FORCE_FUNCS``).
     """
 
     type_code: int = -1

@@ -1,8 +1,9 @@
 """The device funcs of one time step, which the solver's step kernels inline (see
 :mod:`tcement.solver` for the scheme, the executions and why the results are the same bits):
 
-- :func:`link_force_func`: the scalar force of one CSR entry, type by type, with the cement's
-  latch and its fatigue counter;
+- :func:`link_force_func`: the scalar force of one CSR entry, from the force func of its
+  type's row of the link-type table (:data:`FORCE_FUNCS`; the cement's with its latch and its
+  fatigue counter);
 - :func:`drive_funcs`: driven masses (prescribed motions);
 - :func:`integrate_func`: a mobile mass's D(n+1) and X(n+1) from its forces;
 - :func:`mass_step_func`: one mass's step, gathering its links and dispatching to the above.
@@ -25,16 +26,76 @@ C_MEDIUM = 6  # medium damping, N s/m
 N_CONSTS = 8
 
 
-def link_force_func(M, S):
-    """``link_scalar(e, t, d, dp, i, j, bc, bn, step, inv_T)``: the scalar force (N, > 0
-    repulsive) of CSR entry ``e`` of type ``t`` between masses i and j at distance ``d`` (m),
-    ``dp`` its length one step ago; a cement link reaching its free zone (or worn out by
-    fatigue) latches as broken, recording the step and where."""
-    R = M.real
-    types = set(M.types_present)
-    has_ve, has_buf = L.VISCO_ELASTIC in types, L.BUFFER in types
-    has_veb, has_cem = L.VISCO_ELASTIC_BUFFER in types, L.CEMENT in types
+#: The device force func of each link type, by its parameter class (filled by
+#: :func:`force_func`): each entry ``factory(M, S)`` returns a ``ti.func``
+#: ``(e, d, dp, i, j, bc, bn, step, inv_T) -> scalar force`` (N, > 0 repulsive) of CSR entry
+#: ``e`` at distance ``d`` (m), ``dp`` its length one step ago, between masses i and j (state
+#: buffers bc -> bn, at step ``step``), the formula of that class's ``law_force``.
+FORCE_FUNCS: dict = {}
+
+
+def force_func(params):
+    """Register the decorated factory as the device force of link parameter class ``params``
+    (a row of :data:`tcement.links.LINK_TYPES`)."""
+
+    def register(factory):
+        FORCE_FUNCS[params] = factory
+        return factory
+
+    return register
+
+
+@force_func(L.ViscoElastic)
+def visco_elastic_force(M, S):
     has_damp = M.has_damping
+    e_rest, e_k, e_z = M.entry_rest, M.entry_k, M.entry_z
+
+    @ti.func
+    def force(e, d, dp, i, j, bc, bn, step, inv_T):
+        fs = -e_k[e] * (d - e_rest[e])
+        if ti.static(has_damp):
+            fs -= e_z[e] * (d - dp) * inv_T
+        return fs
+
+    return force
+
+
+@force_func(L.Buffer)
+def buffer_force(M, S):
+    R = M.real
+    e_rest, e_k = M.entry_rest, M.entry_k
+
+    @ti.func
+    def force(e, d, dp, i, j, bc, bn, step, inv_T):
+        fs = ti.cast(0.0, R)
+        if d < e_rest[e]:
+            fs = -e_k[e] * (d - e_rest[e])
+        return fs
+
+    return force
+
+
+@force_func(L.ViscoElasticBuffer)
+def visco_elastic_buffer_force(M, S):
+    """The visco-elastic force, only while the masses are closer than the threshold."""
+    R, e_rest = M.real, M.entry_rest
+    visco_elastic = visco_elastic_force(M, S)
+
+    @ti.func
+    def force(e, d, dp, i, j, bc, bn, step, inv_T):
+        fs = ti.cast(0.0, R)
+        if d < e_rest[e]:
+            fs = visco_elastic(e, d, dp, i, j, bc, bn, step, inv_T)
+        return fs
+
+    return force
+
+
+@force_func(L.Cement)
+def cement_force(M, S):
+    """The cement's zones, its latch (a link reaching its free zone, or worn out by fatigue,
+    latches as broken, recording the step and where) and its fatigue counter."""
+    R, has_damp = M.real, M.has_damping
     e_link, e_rest, e_k, e_z = M.entry_link, M.entry_rest, M.entry_k, M.entry_z
     c_kc, c_kr, c_dpeak, c_dbreak, c_dfree = M.link_kc, M.link_kr, M.link_dpeak, M.link_dbreak, M.link_dfree
     lstate, lstep, lpos, lanc = S.link_state, S.link_break_step, S.link_break_pos, S.link_break_anchor
@@ -89,30 +150,30 @@ def link_force_func(M, S):
             fat_carry(l, bc, bn)  # broken before: the counter stays as it was
         return fs
 
+    return cement_scalar
+
+
+def link_force_func(M, S):
+    """``link_scalar(e, t, d, dp, i, j, bc, bn, step, inv_T)``: the scalar force (N, > 0
+    repulsive) of CSR entry ``e`` of type ``t``: the :data:`FORCE_FUNCS` entry of each row of
+    :data:`tcement.links.LINK_TYPES` the model has, chosen by its code; the types it does not
+    have are compiled out (``ti.static``)."""
+    R = M.real
+    present = [(lt.code, FORCE_FUNCS[lt.params](M, S)) for lt in L.LINK_TYPES if lt.code in set(M.types_present)]
+
     @ti.func
     def link_scalar(e, t, d, dp, i, j, bc, bn, step, inv_T):
         fs = ti.cast(0.0, R)
-        if ti.static(has_ve):
-            if t == L.VISCO_ELASTIC:
-                fs = -e_k[e] * (d - e_rest[e])
-                if ti.static(has_damp):
-                    fs -= e_z[e] * (d - dp) * inv_T
-        if ti.static(has_buf):
-            if t == L.BUFFER:
-                if d < e_rest[e]:
-                    fs = -e_k[e] * (d - e_rest[e])
-        if ti.static(has_veb):
-            if t == L.VISCO_ELASTIC_BUFFER:
-                if d < e_rest[e]:
-                    fs = -e_k[e] * (d - e_rest[e])
-                    if ti.static(has_damp):
-                        fs -= e_z[e] * (d - dp) * inv_T
-        if ti.static(has_cem):
-            if t == L.CEMENT:
-                fs = cement_scalar(e, d, dp, i, j, bc, bn, step, inv_T)
+        for code, force in ti.static(present):
+            if t == code:
+                fs = force(e, d, dp, i, j, bc, bn, step, inv_T)
         return fs
 
     return link_scalar
+
+
+_unwired = [lt.name for lt in L.LINK_TYPES if lt.params not in FORCE_FUNCS]
+assert not _unwired, f"link types without a device force func (step_funcs.force_func): {_unwired}"
 
 
 def drive_funcs(M, S):
