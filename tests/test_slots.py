@@ -103,7 +103,7 @@ def test_freed_fields_wait_so_a_warm_slot_keeps_its_compiled_kernels(compiled_ke
         return out
 
     first = run()
-    run()  # a slot's first refill compiles its small fills; from then on nothing
+    run()  # a second cell: the slot has served a refill before the tree below is freed
     fb = ti.FieldsBuilder()
     scratch = ti.field(ti.f32)
     fb.dense(ti.i, 16).place(scratch)
