@@ -322,3 +322,26 @@ def test_missing_extra_is_named_in_one_line(run_dir, tmp_path, monkeypatch):
         assert not (tmp_path / f"o_{fmt}").exists()
     rc, _, err = cli("export", run_dir, "--to", "xyz", "--out", tmp_path / "o.xyz", "--frames", "0:2")
     assert rc == 0, err
+
+
+def test_a_file_without_a_later_frame_dataset_opens_and_one_without_a_required_one_is_refused(run_dir, tmp_path):
+    """The reader follows tcement.trajectory_format: a file of earlier tcement lacking a dataset of
+    LATER_FRAME_DATASETS opens (its frames read it as zeros); a file lacking any other frame
+    dataset is refused with an ExportError naming it, not read short."""
+    import shutil
+
+    from tcement.export import ExportError, open_trajectory
+    from tcement.trajectory_format import FRAME_DATASETS, LATER_FRAME_DATASETS, REQUIRED_FRAME_DATASETS
+
+    assert LATER_FRAME_DATASETS and set(REQUIRED_FRAME_DATASETS) == set(FRAME_DATASETS) - set(LATER_FRAME_DATASETS)
+    for name in FRAME_DATASETS:
+        path = tmp_path / f"without_{name}.h5"
+        shutil.copyfile(run_dir / "trajectory.h5", path)
+        with h5py.File(path, "r+") as f:
+            del f["frames"][name]
+        if name in LATER_FRAME_DATASETS:
+            with open_trajectory(path) as t:
+                assert t.n_frames == 14 and not np.any(t.frame(3)[name])
+        else:
+            with pytest.raises(ExportError, match=name):
+                open_trajectory(path)

@@ -10,9 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..trajectory_format import REQUIRED_FRAME_DATASETS, TRAJECTORY_FILE, TRAJECTORY_FORMAT, TRAJECTORY_VERSION
 from .errors import ExportError
-
-TRAJECTORY_FILE = "trajectory.h5"
 
 
 def parse_frames(spec, n_frames: int) -> np.ndarray:
@@ -159,12 +158,13 @@ def open_trajectory(run_dir) -> Trajectory:
         raise ExportError(f"{path}: cannot be opened as HDF5 ({e})") from None
     try:
         a = dict(f.attrs)
-        if a.get("format") != "tcement-trajectory":
+        if a.get("format") != TRAJECTORY_FORMAT:
             raise ExportError(f"{path}: not a tcement trajectory (format {a.get('format')!r})")
-        if int(a.get("version", 0)) != 1:
-            raise ExportError(f"{path}: trajectory format version {a.get('version')!r}, this tcement reads 1")
+        if int(a.get("version", 0)) != TRAJECTORY_VERSION:
+            raise ExportError(f"{path}: trajectory format version {a.get('version')!r}, this tcement reads "
+                              f"{TRAJECTORY_VERSION}")
         n = int(a["n_frames"])
-        n = min(n, *(f["frames"][k].shape[0] for k in ("time", "step", "positions", "velocities", "fragment")))
+        n = min(n, *(f["frames"][k].shape[0] for k in REQUIRED_FRAME_DATASETS))
         if n < 1:
             raise ExportError(f"{path}: the trajectory holds no frame")
         m, at, lk = f["masses"], f["atoms"], f["links"]
