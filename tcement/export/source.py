@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..trajectory_format import REQUIRED_FRAME_DATASETS, TRAJECTORY_FILE, TRAJECTORY_FORMAT, TRAJECTORY_VERSION
+from ..trajectory_format import (FRAME_LAYOUT, REQUIRED_FRAME_DATASETS, TRAJECTORY_FILE, TRAJECTORY_FORMAT,
+                                 TRAJECTORY_VERSION)
 from .errors import ExportError
 
 
@@ -92,9 +93,14 @@ class Trajectory:
         int32), fatigue damage of each link ((L,) float32, 0 to 1), time (s since release) and
         step of frame ``k``."""
         g = self._file["frames"]
-        damage = g["damage"][k] if "damage" in g else np.zeros(len(self.pairs), np.float32)
-        return {"positions": g["positions"][k], "velocities": g["velocities"][k], "fragment": g["fragment"][k],
-                "damage": damage, "time": float(self.time[k]), "step": int(self.step[k])}
+        sizes = (len(self.mass), len(self.atom_ids), len(self.pairs))
+        out = {}
+        for nm, (dtype, row_of, _) in FRAME_LAYOUT.items():
+            if nm in ("time", "step"):  # read whole at open (self.time, self.step)
+                continue
+            # a dataset of LATER_FRAME_DATASETS absent from an earlier file reads as zeros
+            out[nm] = g[nm][k] if nm in g else np.zeros(row_of(*sizes), dtype)
+        return dict(out, time=float(self.time[k]), step=int(self.step[k]))
 
     def fragment_of_mass(self, frag_of_atom: np.ndarray) -> np.ndarray:
         """(N,) fragment id of each mass from the (A,) fragment of each atom (-1: support)."""
