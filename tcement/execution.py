@@ -242,7 +242,7 @@ def make_solver(model, state, dt, steps_per_launch, builder, arch="cpu", threads
         if prior is not None and close_call(prior):
             t_ser = min(t_ser, prior["serial_us_per_step"] * 1e-6)
             t_par = min(t_par, prior["parallel_us_per_step"] * 1e-6)
-            count = int(prior.get("measurements", 1)) + 1
+            count = _measurements(prior) + 1
         info["serial_us_per_step"] = round(t_ser * 1e6, 2)
         info["parallel_us_per_step"] = round(t_par * 1e6, 2)
         info["measurements"] = count
@@ -264,19 +264,28 @@ def make_solver(model, state, dt, steps_per_launch, builder, arch="cpu", threads
 
 #: The user-cache entries of measured choices (see :mod:`tcement.usercache`).
 KIND = "execution"
+#: The modules whose code makes the step kernels (with every module of motion/ and environment/):
+#: a change to any of them measures the choice again.
+CODE_FILES = ("solver.py", "step_funcs.py", "links.py", "model.py", "device_io.py", "fatigue.py", "launch.py")
 _SOURCES: list = []
+
+
+def code_paths() -> list:
+    """The files of :data:`CODE_FILES` and every module of motion/ and environment/."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent
+    return [*(root / f for f in CODE_FILES), *sorted((root / "motion").glob("*.py")),
+            *sorted((root / "environment").glob("*.py"))]
 
 
 def _kernel_sources() -> str:
     """A hash of the code the step's cost depends on (a changed kernel measures again)."""
     if not _SOURCES:
         import hashlib
-        from pathlib import Path
 
-        root = Path(__file__).resolve().parent
         h = hashlib.sha256()
-        for p in [root / "solver.py", root / "model.py", root / "fatigue.py", root / "motion" / "device.py",
-                  *sorted((root / "environment").glob("*.py"))]:
+        for p in code_paths():
             try:
                 h.update(p.read_bytes())
             except OSError:
@@ -297,12 +306,19 @@ def close_call(entry: dict) -> bool:
     ts, tp = entry.get("serial_us_per_step"), entry.get("parallel_us_per_step")
     if not isinstance(ts, (int, float)) or not isinstance(tp, (int, float)) or min(ts, tp) <= 0:
         return False  # decided without a race (a parallel step could not be faster)
-    return int(entry.get("measurements", 1)) < MEASUREMENTS and abs(ts - tp) < CLOSE * min(ts, tp)
+    return _measurements(entry) < MEASUREMENTS and abs(ts - tp) < CLOSE * min(ts, tp)
+
+
+def _measurements(entry: dict) -> int:
+    """How many times a stored choice was measured (1 for entries written before the count was
+    kept; _stored_choice refuses an entry whose count is not a positive integer)."""
+    return entry.get("measurements", 1)
 
 
 def _stored_choice(disk: str) -> dict | None:
     got = usercache.get(KIND, disk)
-    if isinstance(got, dict) and got.get("mode") in ("serial", "parallel") and isinstance(got.get("reason"), str):
+    if (isinstance(got, dict) and got.get("mode") in ("serial", "parallel") and isinstance(got.get("reason"), str)
+            and type(got.get("measurements", 1)) is int and got.get("measurements", 1) >= 1):
         return got
     return None
 

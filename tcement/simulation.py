@@ -406,8 +406,10 @@ class Simulation:
         for name in State.LINK_FIELDS:  # the old links keep their state; new ones start intact
             snap[name][:nl_old] = old[name][:nl_old]
         if had_fatigue and self.model.has_fatigue:
+            ob, nb = int(old["cur"]) % 2, int(snap["cur"]) % 2
             for name in State.LINK_BUFFERED_FIELDS:  # the fatigue counters of the old links, both buffers
-                snap[name][:, :nl_old] = old[name][:, :nl_old]
+                snap[name][nb, :nl_old] = old[name][ob, :nl_old]  # (step n's buffer to step n's)
+                snap[name][1 - nb, :nl_old] = old[name][1 - ob, :nl_old]
         self.state.restore(snap)
         self.state.dirty = True  # the damped lengths and the contact lists of these positions
         self._report = report

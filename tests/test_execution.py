@@ -148,3 +148,39 @@ def test_a_blow_up_stops_every_execution_after_the_same_step():
         sim.close()
     assert [e[0] for e in ends] == [2, 2, 2]
     assert all(np.array_equal(e[1], ends[0][1], equal_nan=True) for e in ends)
+
+
+def test_the_stored_choice_is_keyed_by_every_module_of_the_step_kernels():
+    """A change to any module that writes Taichi kernels or funcs of a step (or the link-type
+    table they are made from) measures the choice again: each is in the code hash. Only the
+    dispatch probe (execution.py) and the front-end helpers (taichi_frontend.py) stay out."""
+    from pathlib import Path
+
+    root = Path(execution.__file__).resolve().parent
+    hashed = {p.resolve() for p in execution.code_paths()}
+    makes_kernels = {p.resolve() for p in root.rglob("*.py")
+                     if "@ti.kernel" in p.read_text() or "@ti.func" in p.read_text()}
+    outside = {root / "execution.py", root / "taichi_frontend.py"}
+    assert makes_kernels - outside - hashed == set()
+    assert root / "links.py" in hashed  # the table the force funcs are chosen from
+
+
+def test_a_stored_choice_with_a_bad_measurement_count_is_measured_again(monkeypatch, tmp_path):
+    """A cache entry whose count is not a positive integer (a hand-edited or damaged file) is
+    ignored, not a traceback inside finalize."""
+    from tcement import usercache
+
+    monkeypatch.setenv("TCEMENT_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(execution, "_CHOICES", {})
+    b = tc.SceneBuilder()
+    b.add_atom(tc.atoms.cube(mesh=0.02), position=(0.0, 0.0, 0.011))
+    first = b.finalize(dt=1e-4, steps_per_launch=3)
+    (disk, entry), = usercache.load(execution.KIND).items()
+    for bad in ("two", 0, 2.5, None):
+        usercache.put(execution.KIND, disk, dict(entry, serial_us_per_step=100.0, parallel_us_per_step=104.0,
+                                                 measurements=bad))
+        monkeypatch.setattr(execution, "_CHOICES", {})
+        again = b.finalize(dt=1e-4, steps_per_launch=3)
+        assert "measured on this machine before" not in again.execution["reason"], bad
+        assert again.execution["mode"] in ("serial", "parallel")
+    first.close()

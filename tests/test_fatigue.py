@@ -212,6 +212,28 @@ def test_a_snapshot_carries_the_damage_and_the_cycle_counter():
     assert not np.array_equal(a.damages(), c.damages())
 
 
+def test_cement_set_on_a_running_tiring_scene_keeps_the_counters_of_its_step():
+    """Simulation.cement between two steps rebuilds the state: the old links' damage and cycle
+    counter stay those of the step it was set at (the buffer of step n stays step n's), also
+    after an odd number of steps, where the new state's buffers are the other way round."""
+    law = tc.Fatigue(exponent=4.0, endurance=0.0, hysteresis=0.01)
+    sim = cantilever(law)
+    sim.step(251)  # odd: the current buffer is 1; mid-swing, so the two buffers differ
+    before = sim.get_state()
+    b = before["cur"] % 2
+    assert b == 1 and not np.array_equal(before["link_cycle"][0], before["link_cycle"][1])
+    nl = sim.model.nl
+    new = sim.cement(tc.Cement(stiffness=2000.0, damping=0.01, peak_ratio=1.5, break_ratio=1.6, free_ratio=1.7,
+                               fatigue=law), contact_distance=0.016)  # the pairs a little further apart
+    assert len(new) > 0 and sim.model.nl == nl + len(new)
+    after = sim.get_state()
+    a = after["cur"] % 2
+    for name in ("link_damage", "link_cycle"):
+        np.testing.assert_array_equal(after[name][a, :nl], before[name][b, :nl], err_msg=name)
+        np.testing.assert_array_equal(after[name][1 - a, :nl], before[name][1 - b, :nl], err_msg=name)
+    sim.close()
+
+
 def test_a_reused_slot_tires_and_shakes_as_new_fields_do():
     """A closed tiring scene on a shaking table leaves its fields and kernels for the next scene
     of its shape (tcement.slots): that scene, with another law, another shake and another time
