@@ -167,8 +167,9 @@ class Simulation:
         """A hash (hex) of what the dynamics depend on: the model's scene arrays (masses, fixed
         flags, atoms: :attr:`Model.NP_ARRAYS`), every link's dynamic columns (pair, type and
         parameters: :meth:`LinkTable.dynamic_columns`), the scene's constants (gravity, the
-        medium: :attr:`Model.CONSTANTS`), with motions the driven masses and the motions, and
-        the precision, dt, steps per launch and anchors. Each comes from its declaration, so a
+        medium: :attr:`Model.CONSTANTS`), with motions the driven masses and the motions, the
+        environment's parameters (ground, foundations, contacts: ``Environment.dynamics_arrays``),
+        and the precision, dt, steps per launch and anchors. Each comes from its declaration, so a
         new array, column or constant is hashed with no edit here. Two simulations with the same
         fingerprint step the same way from the same state."""
         import hashlib
@@ -194,6 +195,10 @@ class Simulation:
             for mo in model.motions.motions:
                 for leaf in mo.parts():
                     add(np.concatenate([leaf.row(), *(np.ravel(a) for a in leaf.samples())]))
+        env = self.solver.env
+        if env is not None and env.active:  # the ground, foundations and contacts
+            for a in env.dynamics_arrays():
+                add(a)
         settings = [model.precision, repr(self.dt), *(repr(c) for c in constants if not np.ndim(c)),
                     str(self.solver.fused), self.state.anchors]
         h.update("|".join(settings).encode())

@@ -132,3 +132,33 @@ def test_set_positions_keeps_or_zeroes_the_velocities():
     sim.step(100)
     assert np.array_equal(sim.positions(), x)  # at rest it stays where it was put
     sim.close()
+
+
+def _grounded(ground_stiffness=2e4, friction=0.6, fasten_k=500.0, buffer_k=400.0, radius=None):
+    """Two cubes on a ground with friction, the lower one fastened by springs, colliding with a
+    buffer law: every part of the environment holds values of its own."""
+    b = tc.SceneBuilder()
+    low = b.add_atom(tc.atoms.cube(mesh=0.02), position=(0.0, 0.0, 0.011))
+    b.add_atom(tc.atoms.cube(mesh=0.02), position=(0.0, 0.0, 0.035))
+    b.add_ground(stiffness=ground_stiffness, damping=5.0,
+                 friction=tc.DryFriction(static=friction, kinetic=0.5 * friction))
+    b.fasten(b.atom_masses(low), stiffness=fasten_k)
+    b.enable_collisions(tc.Buffer(stiffness=buffer_k, threshold=0.02), radius=radius)
+    return b.finalize(dt=1e-4, precision="f64", threads=1, execution="serial")
+
+
+def test_the_environment_is_in_the_fingerprint_and_a_snapshot_of_another_ground_is_refused():
+    """The ground's bumper and friction, the foundation springs and the contact law and radii
+    change how a scene steps, so they change its fingerprint; set_state refuses the snapshot of
+    a scene on another ground."""
+    base = _grounded()
+    fp = base.fingerprint()
+    assert _grounded().fingerprint() == fp  # the same scene again: the same fingerprint
+    for change in ({"ground_stiffness": 9e4}, {"friction": 0.3}, {"fasten_k": 900.0}, {"buffer_k": 900.0},
+                   {"radius": 0.012}):
+        other = _grounded(**change)
+        assert other.fingerprint() != fp, change
+        with pytest.raises(ValueError, match="fingerprint|another scene|differ"):
+            other.set_state(base.get_state())
+        other.close()
+    base.close()

@@ -110,6 +110,14 @@ class Environment:
 
         return prestep, env_force, env_finish
 
+    def dynamics_arrays(self) -> list:
+        """The numpy arrays the environment's forces depend on (its parts' ``dynamics_np``), for
+        ``Simulation.fingerprint``."""
+        out = list(self.supports.dynamics_np) if self.supports.active else []
+        if self.has_contacts:
+            out += list(self.contacts.dynamics_np)
+        return out
+
     def energies(self, x, v=None, t: float = 0.0) -> dict:
         """Potential energies (J) of the environment at positions ``x`` (numpy) and time ``t``
         (s: where a shaking ground is)."""

@@ -152,6 +152,11 @@ class ContactGrid:
         p[P_INV_DT] = 1.0 / dt
         radius = np.zeros(max(n, 1))
         radius[:n] = g["radius"]
+        #: what the contact forces depend on (``Simulation.fingerprint``): each mass's radius and
+        #: whether it collides, and the buffer law's stiffness and damping (the grid's cell, origin
+        #: and skin decide only which lists hold a pair, never the force)
+        self.dynamics_np = (np.asarray(g["radius"], np.float64).copy(), np.asarray(g["mask"]).astype(np.int8),
+                            np.array([c.stiffness, c.damping]))
         if self._upload is None:
             self._upload = self._make_upload()
         self._upload(radius.astype(rt), per_mass_int, big, p.astype(rt), 0 if fresh else 1)

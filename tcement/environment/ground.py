@@ -98,6 +98,9 @@ class Supports:
             if g.friction is not None:
                 p[P_MU_STATIC], p[P_MU_KINETIC] = g.friction.static, g.friction.kinetic
         p[P_INV_DT] = 1.0 / dt
+        #: what the step's ground and foundation forces depend on (``Simulation.fingerprint``):
+        #: the per-mass ground radius, foundation stiffness, damping and point, and the parameters
+        self.dynamics_np = (per_mass[:n].copy(), p.copy())
         rt = np.float32 if self.model.precision == "f32" else np.float64
         if self._upload is None:
             self._upload = self._make_upload()

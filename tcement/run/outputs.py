@@ -24,8 +24,9 @@ RUN_DEPENDENT_KEYS = ("build_time_s", "sim_wall_s", "wall_time_s", "steps_per_s"
 CHECKPOINT_DIR = "checkpoint"
 CHECKPOINT_FILE = "state.npz"
 # 2: damped-link lengths and the contact grid; 3: summed Verlet (anchor, offset, D); 4: the
-# camera's ground patch; 5: the fatigue counter (link_damage, link_cycle)
-CHECKPOINT_VERSION = 5
+# camera's ground patch; 5: the fatigue counter (link_damage, link_cycle); 6: the environment
+# (ground, foundations, contacts) in the state's fingerprint
+CHECKPOINT_VERSION = 6
 
 
 class OutputExists(FileExistsError):
