@@ -8,8 +8,9 @@ grid); one kernel of one loop over the longest table costs about as much as one 
 The model's upload takes seven packed arrays, already in the model's precision: per mass (real:
 mass, inverse mass; int: fixed flag, atom id, the CSR start of each of the n + 1 rows, and the
 motion of a driven mass), per CSR entry (real: rest length, stiffness, damping; int: other mass,
-link, type), per link (real: the cement's kc, kr, d_peak, d_break, d_free and its fatigue
-exponent, endurance and hysteresis; int: the two masses), and the driven masses' origins
+link, type), per link (real: the model's ``device_link_columns()``, those of
+``Model.DEVICE_LINK_COLUMNS`` it has: the cement's kc, kr, d_peak, d_break, d_free and its
+fatigue exponent, endurance and hysteresis; int: the two masses), and the driven masses' origins
 (float64, whatever the precision). The state's download writes numpy arrays of the fields'
 own shapes and types (``State.snapshot``, and the per-frame reads of ``State``), and its upload
 writes them back (``State.restore``, ``State.set``, ``State.reset``): a run launches these two
@@ -29,15 +30,14 @@ import taichi as ti
 def upload_kernel(model):
     """The upload kernel of ``model`` (a closure over its fields)."""
     n, ne, nl = model.n, model.n_entries, model.nl
-    cem = model.has_cement
     mass, mass_inv, mass_fixed, mass_atom, csr_start = (model.mass, model.mass_inv, model.mass_fixed, model.mass_atom,
                                                          model.csr_start)
     e_nbr, e_link, e_type, e_rest, e_k, e_z = (model.entry_nbr, model.entry_link, model.entry_type, model.entry_rest,
                                                model.entry_k, model.entry_z)
     l_i, l_j = model.link_i, model.link_j
-    kc, kr, dpeak, dbreak, dfree = model.link_kc, model.link_kr, model.link_dpeak, model.link_dbreak, model.link_dfree
-    fat, drv = model.has_fatigue, model.has_drive
-    fm, fe, fh = model.link_fat_m, model.link_fat_e, model.link_fat_h
+    # the type-specific per-link fields this model uploads, in the columns of lr
+    per_link = [getattr(model, f"link_{column}") for column in model.device_link_columns()]
+    drv = model.has_drive
     m_drive, m_origin = model.mass_drive, model.drive_origin
 
     rows = max(n + 1, ne, nl)
@@ -66,16 +66,8 @@ def upload_kernel(model):
             if r < nl:
                 l_i[r] = li[r, 0]
                 l_j[r] = li[r, 1]
-                if ti.static(cem):
-                    kc[r] = lr[r, 0]
-                    kr[r] = lr[r, 1]
-                    dpeak[r] = lr[r, 2]
-                    dbreak[r] = lr[r, 3]
-                    dfree[r] = lr[r, 4]
-                    if ti.static(fat):
-                        fm[r] = lr[r, 5]
-                        fe[r] = lr[r, 6]
-                        fh[r] = lr[r, 7]
+                for c in ti.static(range(len(per_link))):
+                    per_link[c][r] = lr[r, c]
 
     return upload
 

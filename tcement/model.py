@@ -93,8 +93,9 @@ class Model:
     Attributes (Taichi fields unless noted): ``mass`` kg, ``mass_inv`` 1/kg (0 for fixed),
     ``mass_fixed`` (0/1), ``mass_atom``; ``csr_start``, ``entry_nbr``, ``entry_link``,
     ``entry_type``, ``entry_rest`` m, ``entry_k`` N/m, ``entry_z`` N*s/m; per link ``link_i``,
-    ``link_j`` and the cement thresholds ``link_kc``, ``link_kr``, ``link_dpeak``, ``link_dbreak``,
-    ``link_dfree``. numpy copies of everything are kept in ``.np`` (a dict) and ``.links``
+    ``link_j`` and the type-specific columns of :attr:`DEVICE_LINK_COLUMNS` as ``link_<column>``
+    (the cement's ``link_kc``, ``link_kr``, ``link_dpeak``, ``link_dbreak``, ``link_dfree`` and the
+    fatigue law's ``link_fat_m``, ``link_fat_e``, ``link_fat_h``). numpy copies of everything are kept in ``.np`` (a dict) and ``.links``
     (the builder's :class:`~tcement.builder.LinkTable`).
     """
 
@@ -103,6 +104,14 @@ class Model:
     #: ``"scene"``, part of every fingerprint; ``"drive"``, part of it when the scene has motions
     #: (without, they hold only -1 and the positions); ``"derived"``, a function of the link
     #: table (the CSR adjacency: the table is hashed instead).
+    #: The link table's type-specific columns that live on the device, each as the field
+    #: ``link_<column>`` (one value per link when the model has that part, else one stand-in),
+    #: with the model flag that says whether it has it: the cement's zones and slopes, then the
+    #: fatigue law. Allocation, upload and the step kernels read them by these names.
+    DEVICE_LINK_COLUMNS = (("kc", "has_cement"), ("kr", "has_cement"), ("dpeak", "has_cement"),
+                           ("dbreak", "has_cement"), ("dfree", "has_cement"),
+                           ("fat_m", "has_fatigue"), ("fat_e", "has_fatigue"), ("fat_h", "has_fatigue"))
+
     NP_ARRAYS = {"mass": "scene", "fixed": "scene", "atom": "scene",
                  "csr_start": "derived", "entry_nbr": "derived", "entry_link": "derived",
                  "drive": "drive", "drive_origin": "drive"}
@@ -181,16 +190,8 @@ class Model:
         self.entry_z = _field(fb, R, ne)
         self.link_i = _field(fb, ti.i32, self.nl)
         self.link_j = _field(fb, ti.i32, self.nl)
-        nc = self.nl if self.has_cement else 1
-        self.link_kc = _field(fb, R, nc)
-        self.link_kr = _field(fb, R, nc)
-        self.link_dpeak = _field(fb, R, nc)
-        self.link_dbreak = _field(fb, R, nc)
-        self.link_dfree = _field(fb, R, nc)
-        nf = self.nl if self.has_fatigue else 1
-        self.link_fat_m = _field(fb, R, nf)
-        self.link_fat_e = _field(fb, R, nf)
-        self.link_fat_h = _field(fb, R, nf)
+        for column, flag in self.DEVICE_LINK_COLUMNS:  # link_kc ... link_fat_h: one value per link
+            setattr(self, f"link_{column}", _field(fb, R, self.nl if getattr(self, flag) else 1))
         nd = self.n if self.has_drive else 1
         self.mass_drive = _field(fb, ti.i32, nd)
         self.drive_origin = _field(fb, ti.f64, nd, 3)
@@ -198,6 +199,11 @@ class Model:
         from .motion.device import MotionTable
 
         self.motions = MotionTable(self.motion_list) if self.motion_list else None
+
+    def device_link_columns(self) -> tuple:
+        """The columns of :attr:`DEVICE_LINK_COLUMNS` this model uploads (its parts' flags set), in
+        order: the columns of the upload's per-link real array."""
+        return tuple(column for column, flag in self.DEVICE_LINK_COLUMNS if getattr(self, flag))
 
     def _fill(self) -> None:
         """Write every field, in one kernel (a from_numpy per field would compile one copy kernel
@@ -217,16 +223,15 @@ class Model:
         per_mass_int[:, 2] = start
         e_real = np.zeros((max(ne, 1), 3), rt)
         e_int = np.zeros((max(ne, 1), 3), i32)
-        l_real = np.zeros((max(nc, 1), 8), rt)
+        present = self.device_link_columns()
+        l_real = np.zeros((max(nc, 1), max(len(present), 1)), rt)
         l_int = np.zeros((max(self.nl, 1), 2), i32)
         if self.nl:
             e_real[:ne] = np.column_stack([table.rest[lid], table.k[lid], table.z[lid]])
             e_int[:ne] = np.column_stack([nbr, lid, table.type[lid]])
             l_int[: self.nl] = table.pairs
-            if self.has_cement:
-                l_real[: self.nl, :5] = np.column_stack([table.kc, table.kr, table.dpeak, table.dbreak, table.dfree])
-            if self.has_fatigue:
-                l_real[: self.nl, 5:] = np.column_stack([table.fat_m, table.fat_e, table.fat_h])
+            for c, column in enumerate(present):
+                l_real[: self.nl, c] = getattr(table, column)
         drive, origin = self.np["drive"], self.np["drive_origin"]
         d_origin = np.zeros((max(self.n, 1) if self.has_drive else 1, 3))
         if self.has_drive:
