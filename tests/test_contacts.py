@@ -1,8 +1,8 @@
 """Contacts between atoms (environment/contacts.py, contact_funcs.py): a plain buffer's force is
 k times the overlap, measured from the kernel's steps; the grid's pairs equal a brute-force scan
 bit for bit and a numpy oracle of the buffer force, intact cement keeps its masses out of the
-contacts until it breaks, and stale lists are rebuilt inside a launch the same way in every
-execution."""
+contacts until it breaks, stale lists are rebuilt inside a launch the same way in every
+execution, and a cell overflow grows the grid once, keeping every contact."""
 
 import numpy as np
 import pytest
@@ -210,4 +210,25 @@ def test_one_search_finds_the_contacts_and_energies_of_both_positions():
         assert len({tuple(q) for q in want} ^ {tuple(q) for q in want_p}) >= 2
         assert np.any(want == 40) and np.any(want_p == 40)
         assert c.energy_both(x, xp) == (c.energy(x), c.energy(xp))
+    sim.close()
+
+
+def test_a_cell_overflow_grows_the_grid_once_to_what_it_needs():
+    """12 masses of different atoms in one grid cell with room for 8: one growth (to 16) and
+    every contact kept. (The neighbour lists of a grown grid had no room at all below 32 per
+    cell, which forced a second growth and recompile.)"""
+    b = tc.SceneBuilder(gravity=(0, 0, 0))
+    grid = np.array([[i, j, k] for i in range(2) for j in range(2) for k in range(3)], float)
+    b.add_masses(0.05 + 0.003 * grid, 0.01)  # 3 mm apart, all within one 18 mm cell
+    b.enable_collisions(tc.Buffer(stiffness=1.0, threshold=0.012), cell_capacity=8)
+    sim = b.finalize(dt=1e-4, precision="f64", steps_per_launch=1)
+    x0 = sim.positions()
+    sim.step(1)
+    assert sim.stats()["grid_growths"] == 1
+    # every pair touches (at most 7.4 mm apart, range 12 mm): the first step's push, k (2r - d)
+    d = x0[:, None] - x0[None]
+    dist = np.linalg.norm(d, axis=2)
+    np.fill_diagonal(dist, 1.0)
+    f = np.sum(np.where(dist[..., None] < 0.012, (0.012 - dist)[..., None] * d / dist[..., None], 0.0), axis=1)
+    np.testing.assert_allclose(sim.positions(), x0 + sim.dt ** 2 * f / 0.01, rtol=0, atol=1e-15)
     sim.close()

@@ -94,13 +94,14 @@ class Trajectory:
         step of frame ``k``."""
         g = self._file["frames"]
         sizes = (len(self.mass), len(self.atom_ids), len(self.pairs))
-        out = {}
+        out, scalars = {}, {}
         for nm, (dtype, row_of, _) in FRAME_LAYOUT.items():
-            if nm in ("time", "step"):  # read whole at open (self.time, self.step)
+            if row_of(*sizes) == ():  # one number a frame: read whole at open (the field of its name)
+                scalars[nm] = getattr(self, nm)[k].item()
                 continue
             # a dataset of LATER_FRAME_DATASETS absent from an earlier file reads as zeros
             out[nm] = g[nm][k] if nm in g else np.zeros(row_of(*sizes), dtype)
-        return dict(out, time=float(self.time[k]), step=int(self.step[k]))
+        return dict(out, **scalars)
 
     def fragment_of_mass(self, frag_of_atom: np.ndarray) -> np.ndarray:
         """(N,) fragment id of each mass from the (A,) fragment of each atom (-1: support)."""
@@ -183,8 +184,9 @@ def open_trajectory(run_dir) -> Trajectory:
             pairs=lk["pairs"][...].astype(np.int64), link_type=lk["type"][...].astype(np.int64),
             link_type_names=json.loads(lk["type"].attrs.get("names", "[]")), link_level=lk["level"][...],
             link_rest=lk["rest"][...], link_d_break=lk["d_break"][...], link_d_free=lk["d_free"][...],
-            break_step=lk["break_step"][...].astype(np.int64), time=f["frames/time"][:n],
-            step=f["frames/step"][:n].astype(np.int64), environment=dict(f["environment"].attrs), _file=f)
+            break_step=lk["break_step"][...].astype(np.int64), environment=dict(f["environment"].attrs), _file=f,
+            **{nm: f["frames"][nm][:n].astype(dtype) for nm, (dtype, row_of, _) in FRAME_LAYOUT.items()
+               if row_of(0, 0, 0) == ()})  # the numbers of every frame: time, step
     except ExportError:
         f.close()
         raise
