@@ -13,20 +13,13 @@ import pytest
 import tcement as tc
 from tcement import reference
 
+from random_scenes import random_masses_and_pairs
+
 
 def mixed_network(rng, n=40, nl=160, with_cement=True):
     """Random network holding every link type, a few fixed masses, gravity and a medium."""
     b = tc.SceneBuilder(gravity=(0.3, -0.2, -9.81), medium_damping=0.01)
-    x = rng.uniform(-0.5, 0.5, (n, 3))
-    fx = np.zeros(n, bool)
-    fx[:3] = True
-    b.add_masses(x, rng.uniform(0.05, 0.2, n), fixed=fx)
-    pairs = set()
-    while len(pairs) < nl:
-        i, j = rng.integers(0, n, 2)
-        if i != j:
-            pairs.add((min(i, j), max(i, j)))
-    pairs = np.array(sorted(pairs))
+    x, pairs = random_masses_and_pairs(b, rng, n, nl, fixed=3)
     groups = np.array_split(rng.permutation(len(pairs)), 4 if with_cement else 3)
     d = np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1)
     p = pairs[groups[0]]

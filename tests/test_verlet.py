@@ -8,6 +8,8 @@ import pytest
 
 import tcement as tc
 
+from random_scenes import random_masses_and_pairs
+
 G0 = np.zeros(3)
 
 
@@ -143,16 +145,7 @@ def test_two_mass_spring_free_flight_momentum():
 
 def random_network(rng, n=30, nl=90, k=(50.0, 500.0), z=0.0, mass=(0.05, 0.2), fixed=0):
     b = tc.SceneBuilder(gravity=G0)
-    x = rng.uniform(-0.5, 0.5, (n, 3))
-    fx = np.zeros(n, bool)
-    fx[:fixed] = True
-    b.add_masses(x, rng.uniform(*mass, n), fixed=fx)
-    pairs = set()
-    while len(pairs) < nl:
-        i, j = rng.integers(0, n, 2)
-        if i != j:
-            pairs.add((min(i, j), max(i, j)))
-    pairs = np.array(sorted(pairs))
+    x, pairs = random_masses_and_pairs(b, rng, n, nl, mass=mass, fixed=fixed)
     kk = rng.uniform(*k, len(pairs))
     b.add_links(pairs, tc.ViscoElastic(stiffness=kk, damping=z))
     return b, x
