@@ -16,6 +16,25 @@ from .links import ViscoElastic as ViscoElasticLink
 from .transforms import as_vec3, rotation_matrix
 
 
+def link_capacity(links: int) -> int:
+    """The rows kept for ``links`` links: rounded up to 1/16 of the power of two below (at
+    least 64), so nearby counts (the cement of two sweep cells) get the same fields."""
+    links = max(int(links), 1)
+    step = max(64, (1 << (links.bit_length() - 1)) // 16)
+    return -(-links // step) * step
+
+
+@dataclass(frozen=True)
+class LinkReserve:
+    """Room for links to come (:meth:`SceneBuilder.reserve_links`): ``capacity`` links in all,
+    the link type codes to compile in, and whether they are damped or tire (fatigue)."""
+
+    capacity: int
+    types: tuple
+    damped: bool
+    fatigue: bool
+
+
 @dataclass
 class LinkTable:
     """All links of a scene as flat float64/int64 arrays (one row per link)."""
@@ -113,6 +132,8 @@ class SceneBuilder:
         self.drives: list[tuple] = []  # (mass ids, motion), in the order given
         self.shaker = None  # the ground's motion (tc.Sinusoid, ...), or None
         self._drive_origin: dict[int, np.ndarray] = {}  # mass id -> X0 (m) its motion starts from
+        #: Room kept for links set on the running simulation (:meth:`reserve_links`), or None.
+        self.link_reserve: LinkReserve | None = None
 
     def copy(self) -> "SceneBuilder":
         """An independent copy of everything collected so far (masses, links, atoms, environment)."""
@@ -558,6 +579,30 @@ class SceneBuilder:
         ids = np.arange(self._nl, self._nl + nl, dtype=np.int64)
         self._nl += nl
         return ids
+
+    def reserve_links(self, count: int, params: L.LinkParams) -> "LinkReserve":
+        """Keep room for ``count`` more links of the type of ``params`` (e.g. the cement that
+        :meth:`tcement.Simulation.cement` sets after a settle stage) beyond the links there now.
+
+        The simulation's fields are then sized for them and its kernels compiled with their
+        type, so setting up to that many links later takes the same fields and kernels (nothing
+        is compiled again; without a reserve a new set of links means new fields, compiled anew:
+        about a second for a paper scene on a 2-core CPU). The room is rounded up (see
+        :func:`link_capacity`), so scenes whose link counts differ a little share fields. More
+        links than reserved still work: they get new fields. Nothing of the physics changes: the
+        room holds no link until one is set. Returns the reserve (also ``builder.link_reserve``)."""
+        if not isinstance(params, L.LinkParams):
+            raise ValueError(f"params must be a link type such as tc.Cement(...), got {params!r}")
+        try:
+            count = int(count)
+        except (TypeError, ValueError):
+            raise ValueError(f"count must be a whole number of links, got {count!r}") from None
+        if count < 0:
+            raise ValueError(f"count must be >= 0, got {count}")
+        fatigue = getattr(params, "fatigue", None) is not None
+        damped = bool(np.any(np.asarray(getattr(params, "damping", 0.0), dtype=np.float64) > 0))
+        self.link_reserve = LinkReserve(link_capacity(self._nl + count), (int(params.type_code),), damped, fatigue)
+        return self.link_reserve
 
     def max_stable_dt(self) -> float:
         """The stability bound on the time step (s) for the scene as built so far."""

@@ -28,8 +28,10 @@ import taichi as ti
 
 
 def upload_kernel(model):
-    """The upload kernel of ``model`` (a closure over its fields)."""
-    n, ne, nl = model.n, model.n_entries, model.nl
+    """The upload kernel of ``model`` (a closure over its fields): it writes every row of the
+    fields (the entry and link rows of the model's capacity), so it serves each scene a slot
+    takes (:meth:`tcement.model.Model.refill`) whatever its link count."""
+    n, ne, nl = model.n, model.entry_capacity, model.link_capacity
     mass, mass_inv, mass_fixed, mass_atom, csr_start = (model.mass, model.mass_inv, model.mass_fixed, model.mass_atom,
                                                          model.csr_start)
     e_nbr, e_link, e_type, e_rest, e_k, e_z = (model.entry_nbr, model.entry_link, model.entry_type, model.entry_rest,

@@ -45,6 +45,24 @@ def build_csr(n: int, pairs: np.ndarray):
     return (start.astype(np.int32), other[order].astype(np.int32), lid[order].astype(np.int32))
 
 
+def link_layout(table, reserve) -> tuple:
+    """(rows, link types, damped, tires) of the link fields of a model of ``table`` (a
+    :class:`~tcement.builder.LinkTable`) with ``reserve`` (a
+    :class:`~tcement.builder.LinkReserve` or None): the rows are the links, or the reserve's
+    capacity when more; the types, damping and fatigue are the table's and the reserve's."""
+    nl = table.count
+    types = set(int(v) for v in np.unique(table.type)) if nl else set()
+    damped = bool(nl and np.any(table.z > 0))
+    fatigue = table.has_fatigue
+    rows = nl
+    if reserve is not None:
+        rows = max(nl, int(reserve.capacity))
+        types |= set(reserve.types)
+        damped = damped or bool(reserve.damped)
+        fatigue = fatigue or bool(reserve.fatigue)
+    return rows, tuple(sorted(types)), damped, bool(L.CEMENT in types and fatigue)
+
+
 def field_layout(f) -> tuple[tuple, np.dtype]:
     """(shape, numpy dtype) of ``f.to_numpy()``, without copying the field."""
     from taichi.lang.util import to_numpy_type
@@ -130,20 +148,20 @@ class Model:
     @staticmethod
     def shape_of(builder, precision: str) -> tuple:
         """What the fields' sizes and the step kernels' compiled-in flags depend on: precision,
-        masses, links, the link types present, whether any link is damped, the medium, whether
-        the cement tires, whether masses are driven, the motion table's layout and which of its
+        masses, the link rows (the links, or the builder's :meth:`~tcement.SceneBuilder.reserve_links`
+        room), the link types compiled in, whether any link is damped, the medium, whether the
+        cement tires, whether masses are driven, the motion table's layout and which of its
         motions shakes the ground."""
-        t = builder.link_table()
-        types = tuple(sorted(set(int(v) for v in np.unique(t.type)))) if t.count else ()
+        rows, types, damped, tires = link_layout(builder.link_table(), builder.link_reserve)
         motions, drive, _ = builder.drive_table()
-        return (precision, int(builder.mass_count), int(t.count), types, bool(t.count and np.any(t.z > 0)),
-                builder.medium_damping > 0.0, bool(L.CEMENT in types and t.has_fatigue),
+        return (precision, int(builder.mass_count), rows, types, damped, builder.medium_damping > 0.0, tires,
                 bool(np.any(drive >= 0)), _motion_shape(motions), _shaker_index(builder, motions))
 
     @property
     def shape(self) -> tuple:
-        return (self.precision, self.n, self.nl, tuple(self.types_present), self.has_damping, self.medium_damping > 0.0,
-                self.has_fatigue, self.has_drive, _motion_shape(self.motion_list), self.shaker_index)
+        return (self.precision, self.n, self.link_capacity, tuple(self.types_present), self.has_damping,
+                self.medium_damping > 0.0, self.has_fatigue, self.has_drive, _motion_shape(self.motion_list),
+                self.shaker_index)
 
     def _describe(self, builder) -> None:
         """The numpy side: counts, the link table, the CSR adjacency and the per-mass arrays."""
@@ -152,16 +170,20 @@ class Model:
         self.links = table
         self.nl = table.count
         self.n_entries = 2 * self.nl
+        # rows of the link fields (nl, or more with a reserve: rows past nl hold no link and no
+        # CSR entry points at them) and the link types, damping and fatigue compiled in
+        self.link_capacity, types, damped, tires = link_layout(table, builder.link_reserve)
+        self.entry_capacity = 2 * self.link_capacity
         self.gravity = builder.gravity.copy()
         self.medium_damping = builder.medium_damping
         np_arrays = {"mass": builder.masses(), "fixed": builder.fixed(), "atom": builder.atom_ids()}
-        self.types_present = sorted(set(int(t) for t in np.unique(table.type))) if self.nl else []
-        self.has_damping = bool(self.nl and np.any(table.z > 0))
+        self.types_present = list(types)
+        self.has_damping = damped
         self.has_cement = L.CEMENT in self.types_present
         start, nbr, lid = build_csr(self.n, table.pairs if self.nl else np.zeros((0, 2), np.int64))
         np_arrays.update(csr_start=start, entry_nbr=nbr, entry_link=lid)
         # fatigue of cement (tcement.fatigue): exponent, endurance, hysteresis per link
-        self.has_fatigue = bool(self.has_cement and table.has_fatigue)
+        self.has_fatigue = tires
         # driven masses (tcement.motion): motion index (-1: none) and the origin X0 (float64)
         motions, drive, origin = builder.drive_table()
         self.motion_list = motions
@@ -181,17 +203,18 @@ class Model:
         self.mass_fixed = _field(fb, ti.i32, self.n)
         self.mass_atom = _field(fb, ti.i32, self.n)
         self.csr_start = _field(fb, ti.i32, self.n + 1)
-        ne = self.n_entries
+        ne = self.entry_capacity
         self.entry_nbr = _field(fb, ti.i32, ne)
         self.entry_link = _field(fb, ti.i32, ne)
         self.entry_type = _field(fb, ti.i32, ne)
         self.entry_rest = _field(fb, R, ne)
         self.entry_k = _field(fb, R, ne)
         self.entry_z = _field(fb, R, ne)
-        self.link_i = _field(fb, ti.i32, self.nl)
-        self.link_j = _field(fb, ti.i32, self.nl)
+        nl = self.link_capacity
+        self.link_i = _field(fb, ti.i32, nl)
+        self.link_j = _field(fb, ti.i32, nl)
         for column, flag in self.DEVICE_LINK_COLUMNS:  # link_kc ... link_fat_h: one value per link
-            setattr(self, f"link_{column}", _field(fb, R, self.nl if getattr(self, flag) else 1))
+            setattr(self, f"link_{column}", _field(fb, R, nl if getattr(self, flag) else 1))
         nd = self.n if self.has_drive else 1
         self.mass_drive = _field(fb, ti.i32, nd)
         self.drive_origin = _field(fb, ti.f64, nd, 3)
@@ -210,8 +233,8 @@ class Model:
         each: about 20 ms a field here); numpy rounds the values to the model's precision first."""
         table, m, fixed = self.links, self.np["mass"], self.np["fixed"]
         start, nbr, lid = self.np["csr_start"], self.np["entry_nbr"], self.np["entry_link"]
-        ne = self.n_entries
-        nc = self.nl if self.has_cement else 1
+        ne, cap = self.n_entries, self.link_capacity
+        nc = cap if self.has_cement else 1
         inv = np.where(fixed, 0.0, 1.0 / m)
         rt = np.float32 if self.precision == "f32" else np.float64
         i32 = np.int32
@@ -221,11 +244,13 @@ class Model:
         per_mass_int[: self.n, 0] = fixed
         per_mass_int[: self.n, 1] = self.np["atom"]
         per_mass_int[:, 2] = start
-        e_real = np.zeros((max(ne, 1), 3), rt)
-        e_int = np.zeros((max(ne, 1), 3), i32)
+        # every row of the fields is written: those past the links as zeros (a refilled slot
+        # holds nothing of the scene before)
+        e_real = np.zeros((max(2 * cap, 1), 3), rt)
+        e_int = np.zeros((max(2 * cap, 1), 3), i32)
         present = self.device_link_columns()
         l_real = np.zeros((max(nc, 1), max(len(present), 1)), rt)
-        l_int = np.zeros((max(self.nl, 1), 2), i32)
+        l_int = np.zeros((max(cap, 1), 2), i32)
         if self.nl:
             e_real[:ne] = np.column_stack([table.rest[lid], table.k[lid], table.z[lid]])
             e_int[:ne] = np.column_stack([nbr, lid, table.type[lid]])
@@ -324,7 +349,7 @@ class State:
         self.disp = ti.Vector.field(3, dtype=R)
         fb.dense(ti.ij, (2, n)).place(self.offset)
         fb.dense(ti.ij, (2, n)).place(self.disp)
-        nl = max(model.nl, 1)
+        nl = max(model.link_capacity, 1)
         self.link_state = _field(fb, ti.i32, nl)
         self.link_break_step = _field(fb, ti.i32, nl)
         # where a cement link broke, m: the midpoint of its masses' offsets and, apart, of their
@@ -333,8 +358,8 @@ class State:
         self.link_break_pos = _field(fb, R, nl, 3)
         self.link_break_anchor = _field(fb, R, nl, 3)
         # length of each damped CSR entry at X(n-1), m (written by its own mass every step)
-        self.entry_dprev = _field(fb, R, model.n_entries if model.has_damping else 1)
-        nf = model.nl if model.has_fatigue else 1
+        self.entry_dprev = _field(fb, R, model.entry_capacity if model.has_damping else 1)
+        nf = model.link_capacity if model.has_fatigue else 1
         self.has_fatigue = model.has_fatigue
         self.link_damage = ti.field(ti.i32)
         self.link_cycle = ti.Vector.field(2, dtype=R)
@@ -497,6 +522,47 @@ class State:
         blow-up code: what :meth:`restore` needs to continue bit for bit."""
         out = self._download(PART_ALL)
         out.update(cur=int(self.cur), step=int(self.step), blowup=int(self.blowup[None]))
+        return out
+
+    def rows_in_use(self, name: str, links: int, entries: int) -> tuple[int, int, int]:
+        """(axis, rows of the field, rows in use) of field ``name`` for a model of ``links``
+        links and ``entries`` CSR entries: a field sized for a reserve
+        (:meth:`tcement.SceneBuilder.reserve_links`) has more link or entry rows than are in use
+        (at least one, as a field of no links has); any other field uses all its rows."""
+        shape, _ = field_layout(getattr(self, name))
+        if name in self.LINK_FIELDS or name in self.LINK_BUFFERED_FIELDS:
+            axis, used = (1 if name in self.LINK_BUFFERED_FIELDS else 0), links
+        elif name == "entry_dprev":
+            axis, used = 0, entries
+        else:
+            return 0, shape[0], shape[0]
+        rows = shape[axis]
+        return axis, rows, min(rows, max(int(used), 1)) if rows > 1 else rows
+
+    def trimmed(self, snap: dict, links: int, entries: int) -> dict:
+        """``snap`` (a :meth:`snapshot`) with the link and entry rows past those in use left out:
+        the state as a scene without a reserve has it (what ``Simulation.get_state`` saves)."""
+        out = dict(snap)
+        for name in self.FIELDS:
+            axis, rows, used = self.rows_in_use(name, links, entries)
+            if used < rows:
+                out[name] = np.take(snap[name], np.arange(used), axis=axis)
+        return out
+
+    def padded(self, snap: dict, links: int, entries: int) -> dict:
+        """The inverse of :meth:`trimmed`: the rows past those in use as a new state has them
+        (:attr:`INITIAL`), so the fields' shapes are whole again."""
+        out = dict(snap)
+        for name in self.FIELDS:
+            axis, rows, used = self.rows_in_use(name, links, entries)
+            arr = np.asarray(snap[name])
+            if used < rows and arr.ndim > axis and arr.shape[axis] == used:
+                shape, dtype = field_layout(getattr(self, name))
+                full = np.full(shape, self.INITIAL.get(name, 0), dtype)
+                index = [slice(None)] * len(shape)
+                index[axis] = slice(0, used)
+                full[tuple(index)] = arr
+                out[name] = full
         return out
 
     def restore(self, snap: dict, check=None) -> None:

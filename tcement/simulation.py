@@ -217,7 +217,7 @@ class Simulation:
         self.solver._prepare()  # entry_dprev and the contact lists current
         out = {"fingerprint": np.array(self.fingerprint()), "n": np.array(self.model.n),
                "nl": np.array(self.model.nl)}
-        snap = S.snapshot()
+        snap = S.trimmed(S.snapshot(), self.model.nl, self.model.n_entries)  # no rows of a reserve
         for k, v in snap.items():
             out[k] = np.array(v, dtype=np.int64) if k == "blowup" else np.asarray(v)
         env = self.solver.env
@@ -265,9 +265,11 @@ class Simulation:
                 raise ValueError(f"snapshot field {name}: {arr.dtype}{list(arr.shape)} does not match "
                                  f"{dtype}{list(shape)}")
 
+        own = S.padded({k: snap[k] for k in ("cur", "step", "blowup") + State.FIELDS}, self.model.nl,
+                       self.model.n_entries)  # the rows of a reserve, as new
         for name in State.FIELDS:  # all checked before any is written
-            check(getattr(S, name), snap[name], name)
-        S.restore({k: snap[k] for k in ("cur", "step", "blowup") + State.FIELDS})
+            check(getattr(S, name), own[name], name)
+        S.restore(own)
         S.dirty = False  # entry_dprev and the contact grid come from the snapshot
         if env is not None:
             grid = env.contacts

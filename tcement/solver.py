@@ -128,7 +128,7 @@ class Solver:
         dprev = S.entry_dprev
         A, U, D = S.anchor, S.offset, S.disp
         blowup = S.blowup
-        has_damp, has_links = M.has_damping, M.nl > 0
+        has_damp, has_links = M.has_damping, M.link_capacity > 0
         mass_step = mass_step_func(M, S, consts, env_force, env_finish, POSITION_LIMIT)
 
         @ti.func

@@ -253,7 +253,7 @@ def mass_step_func(M, S, consts, env_force, env_finish, position_limit: float):
     types = set(M.types_present)
     single_type = len(types) == 1
     single_code = min(types) if types else 0
-    has_damp, has_links, has_drive = M.has_damping, M.nl > 0, M.has_drive
+    has_damp, has_links, has_drive = M.has_damping, M.link_capacity > 0, M.has_drive
     has_env = env_force is not None
     start, e_nbr, e_type, e_z = M.csr_start, M.entry_nbr, M.entry_type, M.entry_z
     mass_fixed, m_drive = M.mass_fixed, M.mass_drive
