@@ -348,5 +348,17 @@ def main(argv=None) -> int:
         return EXIT_RUN_FAILED
 
 
+def entry() -> None:
+    """The ``tcement`` console script: :func:`main`, then, for the commands that allow it, the
+    quick exit of :mod:`tcement.quick_exit` (the interpreter's shutdown skipped)."""
+    from . import quick_exit
+
+    argv = sys.argv[1:]
+    code = main(argv)
+    if quick_exit.wanted(argv):
+        quick_exit.leave(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
