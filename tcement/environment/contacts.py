@@ -20,9 +20,9 @@ import numpy as np
 import taichi as ti
 
 from .. import fieldtrees
-from .. import links as L
 from ..model import fill_field
 
+from .contact_pairs import HostContacts
 from .contact_slots import (N_FLAGS, N_PARAMS, NEED_REBUILD, NO_CONTACT, OVERFLOW, P_CELL,  # noqa: F401
                             P_DAMPING, P_HALF_SKIN_SQ, P_INV_DT, P_ORIGIN, P_SKIN, P_STIFFNESS, REBUILDS,
                             STEPS_DONE)
@@ -82,6 +82,8 @@ class ContactGrid:
         self.first_contact = _field(fb, ti.i32, n)
         self._tree = fb.finalize()
         self._upload = None
+        self._lists_download = None
+        self.host = HostContacts(self)  # the pairs and energy at positions given on the host
         self.refill(builder, dt, fresh=True)
 
     @staticmethod
@@ -284,81 +286,58 @@ class ContactGrid:
 
         return make(self, serial_rebuild)
 
-    # ------------------------------------------------------------------ numpy side
+    # ------------------------------------------------------------------ host side (numpy)
+    # the contact pairs and energy at positions given on the host: tcement.environment.contact_pairs
     def pairs_numpy(self, x) -> np.ndarray:
-        """Contact pairs (i<j) at ``x`` by a grid search: different atoms, closer than r_i + r_j,
-        both colliding, not joined by an intact cement link; sorted by (i, j). For tests and energy."""
-        return self._touching(self._candidates(x, 0.0), x)
+        """Contact pairs (i<j) at ``x``: different atoms, closer than r_i + r_j, both colliding,
+        not joined by an intact cement link; sorted by (i, j). For tests and energy."""
+        return self.host.pairs(x)
 
     def pairs_numpy_both(self, x, xp) -> tuple:
-        """:meth:`pairs_numpy` at ``x`` and at ``xp`` (the previous positions), from one search:
-        the pairs within reach at ``x`` widened by the largest move between the two, then the
-        exact test at each. The same pairs, in the same order, as two calls (a frame's energy
-        needs both; the search is most of the measures' time)."""
-        idx = np.nonzero(self.collide_np)[0]
-        move = float(np.sqrt(np.max(np.einsum("ij,ij->i", x[idx] - xp[idx], x[idx] - xp[idx])))) if len(idx) else 0.0
-        if not np.isfinite(move) or move > 0.5 * float(self.radius_np.max(initial=0.0)):
-            return self.pairs_numpy(x), self.pairs_numpy(xp)  # far apart: two searches cost less
-        cand = self._candidates(x, 2.0 * move * (1.0 + 1e-6) + 1e-12)
-        return self._touching(cand, x), self._touching(cand, xp)
-
-    def _candidates(self, x, slack: float) -> np.ndarray:
-        """Pairs (i<j, sorted) of colliding masses of different atoms, not joined by an intact
-        cement link, whose distance at ``x`` may be below r_i + r_j + ``slack`` (m)."""
-        r = self.radius_np
-        idx = np.nonzero(self.collide_np)[0]
-        if len(idx) < 2:
-            return np.zeros((0, 2), np.int64)
-        S = self.state
-        from ..cement import pairs_within
-
-        # the few big masses (the bob) against every mass; the others by a search at their own
-        # radius (a search at the bob's would bring in most pairs inside each atom)
-        big = np.isin(idx, self.big_np)
-        small = idx[~big]
-        p = (small[pairs_within(x[small], 2.0 * r[small].max() + slack)] if len(small) > 1
-             else np.zeros((0, 2), np.int64))
-        extra = []
-        for b in idx[big]:
-            near = idx[np.linalg.norm(x[idx] - x[b], axis=1) < r[idx] + r[b] + slack]
-            near = near[near != b]
-            extra.append(np.column_stack([np.minimum(near, b), np.maximum(near, b)]))
-        if extra:
-            p = np.concatenate([p] + extra)
-            p = np.unique(p, axis=0)  # sorted by (i, j); a big-big pair came twice
-        if not len(p):
-            return p
-        atom = self.model.np["atom"]
-        p = p[atom[p[:, 0]] != atom[p[:, 1]]]
-        t = self.model.links
-        if t.count and np.any(t.type == L.CEMENT) and len(p):
-            st = S.link_states(t.count)
-            cem = (t.type == L.CEMENT) & (st == 0)
-            n = np.int64(self.model.n)
-            bp = np.sort(t.pairs[cem].astype(np.int64), axis=1)
-            p = p[~np.isin(p[:, 0] * n + p[:, 1], bp[:, 0] * n + bp[:, 1])]
-        return p
-
-    def _touching(self, p, x) -> np.ndarray:
-        """The pairs of ``p`` closer than r_i + r_j at ``x``."""
-        if not len(p):
-            return p
-        r = self.radius_np
-        d = np.linalg.norm(x[p[:, 0]] - x[p[:, 1]], axis=1)
-        return p[d < r[p[:, 0]] + r[p[:, 1]]]
+        """:meth:`pairs_numpy` at ``x`` and at ``xp`` (the previous positions), from one set of
+        candidates (the same pairs, in the same order, as two calls)."""
+        return self.host.pairs_both(x, xp)
 
     def energy(self, x) -> float:
         """Elastic energy (J) of the contacts at ``x``."""
-        return self._energy_of(self.pairs_numpy(x), x)
+        return self.host.energy(x)
 
     def energy_both(self, x, xp) -> tuple:
-        """:meth:`energy` at ``x`` and at ``xp`` (the previous positions), from one search."""
-        p, pp = self.pairs_numpy_both(x, xp)
-        return self._energy_of(p, x), self._energy_of(pp, xp)
+        """:meth:`energy` at ``x`` and at ``xp`` (the previous positions), from one set of candidates."""
+        return self.host.energy_both(x, xp)
 
-    def _energy_of(self, p, x) -> float:
-        if not len(p):
-            return 0.0
-        r = self.radius_np
-        d = np.linalg.norm(x[p[:, 0]] - x[p[:, 1]], axis=1)
-        return 0.5 * self.params_law.stiffness * float(np.sum((r[p[:, 0]] + r[p[:, 1]] - d) ** 2))
+    def lists(self):
+        """The device's neighbour lists as they stand: (build positions (n, 3) float64 m, the
+        lists (n, list_capacity) int32, their lengths (n,) int32), read back by one small kernel;
+        None while they are not current (a rebuild pending, or an overflow)."""
+        n, ncap = self.model.n, self.list_capacity
+        if self._lists_download is None:
+            self._lists_download = self._make_lists_download()
+        rt = np.float32 if self.model.precision == "f32" else np.float64
+        build, nbr = np.zeros((max(n, 1), 3), rt), np.zeros(max(n, 1) * ncap, np.int32)
+        count, flags = np.zeros(max(n, 1), np.int32), np.zeros(N_FLAGS, np.int32)
+        self._lists_download(build, nbr, count, flags)
+        if flags[NEED_REBUILD] != 0 or flags[OVERFLOW] != 0:
+            return None
+        return build[:n].astype(np.float64), nbr[: n * ncap].reshape(n, ncap), count[:n]
+
+    def _make_lists_download(self):
+        bp, nl, cnt, fl = self.build_pos, self.nbr_list, self.nbr_count, self.flags
+        s_bp, s_nl, s_cnt, s_fl = bp.shape[0], nl.shape[0], cnt.shape[0], fl.shape[0]
+        rows = max(s_bp, s_nl, s_cnt, s_fl)
+
+        @ti.kernel
+        def download(build_pos: ti.types.ndarray(), nbr_list: ti.types.ndarray(), nbr_count: ti.types.ndarray(),
+                     flags: ti.types.ndarray()):
+            for r in range(rows):  # one loop over the longest field
+                if r < s_bp:
+                    for c in ti.static(range(3)):
+                        build_pos[r, c] = bp[r][c]
+                if r < s_nl:
+                    nbr_list[r] = nl[r]
+                if r < s_cnt:
+                    nbr_count[r] = cnt[r]
+                if r < s_fl:
+                    flags[r] = fl[r]
+
+        return download
