@@ -134,6 +134,9 @@ class SceneBuilder:
         self._drive_origin: dict[int, np.ndarray] = {}  # mass id -> X0 (m) its motion starts from
         #: Room kept for links set on the running simulation (:meth:`reserve_links`), or None.
         self.link_reserve: LinkReserve | None = None
+        #: The contact grid's box (origin, cells per axis, cell size) of the simulation running
+        #: this scene, kept while it holds the positions (``Simulation.cement`` sets it), or None.
+        self.contact_grid_box = None
 
     def copy(self) -> "SceneBuilder":
         """An independent copy of everything collected so far (masses, links, atoms, environment)."""

@@ -386,6 +386,9 @@ class Simulation:
         saved_nl = b._nl
         b._pos = [x.copy()]
         b._vel = [(x - xp) / self.dt]
+        grid = self.solver.contacts
+        if grid is not None:  # the rebuilt scene keeps this grid's box while it holds the masses
+            b.contact_grid_box = (np.array(grid.origin, np.float64), np.array(grid.dims, np.int64), float(grid.cell))
         new = add_cement(b, params, contact_distance, positions=x, atoms=atoms, atom_pairs=atom_pairs,
                          regions=regions, level=level, between=between)
         report = self.stability_report(b)

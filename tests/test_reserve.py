@@ -144,3 +144,54 @@ def test_link_capacity_holds_the_links_with_a_little_room_and_groups_nearby_coun
     assert cap - links <= max(64, links / 16)  # at most a sixteenth (or 64 rows) more
     assert link_capacity(links + more) >= cap  # never smaller for more links
     assert link_capacity(cap) == cap  # a capacity is its own
+
+
+def _spreading(keep_box: bool, monkeypatch):
+    """8 atoms of 8 masses (1 cm lattice) flying apart at 0.6 m/s with contacts, room for cement,
+    cemented after 100 steps (6 mm of spread each way: the scene's box, and so a new contact
+    grid's shape, has changed), then 200 steps more."""
+    from tcement import slots
+    from tcement.environment.contacts import ContactGrid
+
+    if not keep_box:
+        monkeypatch.setattr(ContactGrid, "_kept_box", staticmethod(lambda builder, pos, cell: None))
+    slots.clear()
+    b = tc.SceneBuilder(gravity=(0.0, 0.0, 0.0))
+    x = np.stack(np.meshgrid(*(np.arange(4) * 0.01,) * 3, indexing="ij"), -1).reshape(-1, 3)
+    atom = np.arange(len(x)) // 8
+    v = np.zeros_like(x)
+    v[:, 0] = np.where(x[:, 0] < 0.015, -0.6, 0.6)
+    b.add_masses(x, 0.01, velocities=v, atom=atom)
+    ids = np.arange(len(x))
+    b.add_links(np.stack([ids[0::2], ids[1::2]], 1), tc.ViscoElastic(stiffness=500.0, damping=0.1))
+    b.enable_collisions(tc.ViscoElasticBuffer(stiffness=500.0, threshold=0.008, damping=0.05))
+    cement = tc.Cement(stiffness=300.0, damping=0.05)
+    b.reserve_links(100, cement)
+    sim = b.finalize(dt=1e-4, precision="f64", execution="serial")
+    box = sim.solver.contacts.dims.copy()
+    sim.step(100)
+    sim.cement(cement, contact_distance=0.0101)
+    fresh = ContactGrid.geometry(_without_box(sim.builder))["dims"]
+    sim.step(200)
+    out = (sim.execution["kernels"], box, np.array(sim.solver.contacts.dims), fresh, sim.positions(),
+           sim.link_states())
+    sim.close()
+    return out
+
+
+def _without_box(builder):
+    c = builder.copy()
+    c.contact_grid_box = None
+    return c
+
+
+def test_a_scene_that_spreads_before_its_cement_keeps_its_contact_grid_and_its_kernels(monkeypatch):
+    """The scene rebuilt by Simulation.cement keeps the running grid's box while every mass is
+    well inside it (a new box would change the grid's shape, and so compile again); the grid
+    decides only which lists hold a pair, so the run is the same bit for bit either way."""
+    kept = _spreading(True, monkeypatch)
+    assert not np.array_equal(kept[3], kept[1])  # a box made anew would have another shape
+    assert np.array_equal(kept[2], kept[1]) and kept[0] == "reused"
+    other = _spreading(False, monkeypatch)
+    assert other[0] == "compiled" and np.array_equal(other[2], other[3])
+    assert np.array_equal(kept[4], other[4]) and np.array_equal(kept[5], other[5])

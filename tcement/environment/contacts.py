@@ -98,6 +98,10 @@ class ContactGrid:
         pos = builder.positions()
         rmax = float(radius[small].max()) if small.any() else c.radius
         cell = 2.0 * rmax + c.skin
+        kept = ContactGrid._kept_box(builder, pos, cell)
+        if kept is not None:
+            return {"radius": radius, "mask": mask, "big": np.nonzero(big)[0], "cell": kept[2], "origin": kept[0],
+                    "dims": kept[1]}
         lo = pos.min(0) - 4 * cell
         hi = pos.max(0) + 4 * cell
         if builder.ground is not None:
@@ -107,6 +111,27 @@ class ContactGrid:
             cell *= 1.25
             dims = np.maximum(np.ceil((hi - lo) / cell).astype(np.int64), 1)
         return {"radius": radius, "mask": mask, "big": np.nonzero(big)[0], "cell": cell, "origin": lo, "dims": dims}
+
+    @staticmethod
+    def _kept_box(builder, pos, cell: float):
+        """The grid box of the running simulation (``builder.contact_grid_box``: origin, cells
+        along each axis, cell size; set by ``Simulation.cement``) when it still serves these
+        positions -- cells at least ``cell`` wide, every mass two cells inside the box, the
+        ground's height too -- so the scene rebuilt at run time keeps its grid's shape (and its
+        compiled kernels, :mod:`tcement.slots`). The box decides only which lists hold a pair,
+        never a force. None otherwise."""
+        box = getattr(builder, "contact_grid_box", None)
+        if box is None:
+            return None
+        origin, dims, size = np.asarray(box[0], np.float64), np.asarray(box[1], np.int64), float(box[2])
+        if size < cell or not len(pos):
+            return None
+        lo, hi = origin + 2 * size, origin + (dims - 2) * size
+        if builder.ground is not None and builder.ground.height - 2 * size < origin[2]:
+            return None
+        if not (np.all(pos >= lo) and np.all(pos <= hi)):
+            return None
+        return origin.copy(), dims.copy(), size
 
     @staticmethod
     def shape_of(builder, has_cement: bool, capacity=None, list_capacity=None) -> tuple:
