@@ -81,17 +81,54 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def plot_metrics(rows_or_csv_path, out_dir, title: str | None = None) -> dict:
+def plot_metrics(rows_or_csv_path, out_dir, title: str | None = None, parallel: bool = False) -> dict:
     """Write ``plots/energy.png`` and ``plots/fracture.png`` under ``out_dir``; returns
-    {"energy": path, "fracture": path}."""
-    from matplotlib.figure import Figure
-    from matplotlib.ticker import MaxNLocator
-
+    {"energy": path, "fracture": path}. ``parallel``: draw the second figure in a forked copy of
+    this process meanwhile (the plot helper does: its run waits for the plots with a core idle;
+    drawn here after all if the copy fails)."""
     c = metrics_columns(rows_or_csv_path)
-    t = c["t"]
     out = Path(out_dir) / "plots"
     suffix = f" - {title}" if title else ""
+    child = _fork() if parallel else None
+    if child == 0:  # the copy: the fracture plot, then leave at once (exit code 1: failed)
+        code = 1
+        try:
+            _fracture_figure(c, out, suffix)
+            code = 0
+        finally:
+            os._exit(code)
+    energy = _energy_figure(c, out, suffix)
+    if child is not None and _waited(child):
+        fracture = out / "fracture.png"
+    else:
+        fracture = _fracture_figure(c, out, suffix)
+    return {"energy": energy, "fracture": fracture}
 
+
+def _fork():
+    """A forked copy of this process (0 in the copy, its pid here), or None where that fails."""
+    fork = getattr(os, "fork", None)
+    if fork is None:
+        return None
+    try:
+        return fork()
+    except OSError:
+        return None
+
+
+def _waited(pid: int) -> bool:
+    """Wait for the copy ``pid``; True when it wrote its figure."""
+    try:
+        _, status = os.waitpid(pid, 0)
+    except OSError:
+        return False
+    return os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
+
+
+def _energy_figure(c, out: Path, suffix: str) -> Path:
+    from matplotlib.figure import Figure
+
+    t = c["t"]
     fig = Figure(figsize=FIGSIZE)
     fig.subplots_adjust(**MARGINS)
     ax = fig.add_subplot(1, 1, 1)
@@ -103,8 +140,14 @@ def plot_metrics(rows_or_csv_path, out_dir, title: str | None = None) -> dict:
     ax.set_title("Energies" + suffix, loc="right")
     ax.grid(True, alpha=0.3)
     ax.legend(ncol=3, **LEGEND)
-    energy = _save(fig, out / "energy.png")
+    return _save(fig, out / "energy.png")
 
+
+def _fracture_figure(c, out: Path, suffix: str) -> Path:
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    t = c["t"]
     fig = Figure(figsize=FIGSIZE)
     fig.subplots_adjust(**MARGINS)
     ax = fig.add_subplot(1, 1, 1)
@@ -122,8 +165,7 @@ def plot_metrics(rows_or_csv_path, out_dir, title: str | None = None) -> dict:
     lines = ax.get_lines() + ax2.get_lines()
     ax.legend(lines, [ln.get_label() for ln in lines], ncol=2, **LEGEND)
     ax.set_title("Fracture" + suffix, loc="right")
-    fracture = _save(fig, out / "fracture.png")
-    return {"energy": energy, "fracture": fracture}
+    return _save(fig, out / "fracture.png")
 
 
 def serve() -> int:
@@ -139,7 +181,7 @@ def serve() -> int:
 
     try:
         job = json.load(sys.stdin)
-        plot_metrics(job["rows"], job["out"], title=job.get("title"))
+        plot_metrics(job["rows"], job["out"], title=job.get("title"), parallel=True)
     except Exception as e:  # noqa: BLE001 (the run falls back to drawing the plots itself)
         print(f"{type(e).__name__}: {e}", file=sys.stderr)
         return 1

@@ -97,3 +97,17 @@ def test_a_helper_process_draws_the_same_plots_and_reports_its_failure(tmp_path)
     idle = BackgroundPlots.start()
     idle.cancel()  # a run that needs no plots stops its helper
     assert idle.proc.poll() is not None
+
+
+def test_the_plot_helpers_forked_drawing_writes_the_same_files(tmp_path, monkeypatch):
+    """parallel=True (the plot helper's way: the fracture plot drawn by a forked copy) writes
+    the bytes of the plain drawing; when the copy fails, the figure is drawn here after all."""
+    from tcement import plots
+
+    plain = plot_metrics(rows(), tmp_path / "plain", title="demo")
+    forked = plot_metrics(rows(), tmp_path / "forked", title="demo", parallel=True)
+    for key in ("energy", "fracture"):
+        assert forked[key].read_bytes() == plain[key].read_bytes()
+    monkeypatch.setattr(plots, "_fork", lambda: 2 ** 22 + 12345)  # a copy that is not there (its wait fails)
+    again = plot_metrics(rows(), tmp_path / "again", title="demo", parallel=True)
+    assert again["fracture"].read_bytes() == plain["fracture"].read_bytes()
