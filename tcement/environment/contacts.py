@@ -82,7 +82,6 @@ class ContactGrid:
         self.first_contact = _field(fb, ti.i32, n)
         self._tree = fb.finalize()
         self._upload = None
-        self._lists_download = None
         self.host = HostContacts(self)  # the pairs and energy at positions given on the host
         self.refill(builder, dt, fresh=True)
 
@@ -238,40 +237,51 @@ class ContactGrid:
         for name in self.STATE_FIELDS:
             shape, dtype = field_layout(getattr(self, name))
             out[name] = np.zeros(shape, dtype)
+        self._read_back(out, everything=True)
+        return out
+
+    #: The fields of :attr:`STATE_FIELDS` that :meth:`lists` reads back (the others: stand-ins).
+    LIST_FIELDS = ("build_pos", "nbr_list", "nbr_count", "flags")
+
+    def _read_back(self, arrays: dict, everything: bool) -> None:
+        """Fill ``arrays`` (numpy, by name: the fields' shapes, or one-element stand-ins for those
+        not read) from the fields: all of :attr:`STATE_FIELDS`, or only :attr:`LIST_FIELDS`, in
+        one launch of one kernel (compiled once for both uses)."""
         if getattr(self, "_download", None) is None:
             self._download = self._make_download()
-        self._download(*(out[name] for name in self.STATE_FIELDS))
-        return out
+        names = self.STATE_FIELDS if everything else self.LIST_FIELDS
+        rows = max(getattr(self, name).shape[0] for name in names)
+        self._download(*(arrays[name] for name in self.STATE_FIELDS), rows, 1 if everything else 0)
 
     def _make_download(self):
         f = {name: getattr(self, name) for name in self.STATE_FIELDS}
         size = {name: fld.shape[0] for name, fld in f.items()}
-        rows = max(size.values())
         bp, nl, nc, cnt, cc, ci, fl, fc = (f[k] for k in self.STATE_FIELDS)
         s_bp, s_nl, s_nc, s_cnt, s_cc, s_ci, s_fl, s_fc = (size[k] for k in self.STATE_FIELDS)
 
         @ti.kernel
         def download(build_pos: ti.types.ndarray(), nbr_list: ti.types.ndarray(), nbr_cement: ti.types.ndarray(),
                      nbr_count: ti.types.ndarray(), cell_count: ti.types.ndarray(), cell_items: ti.types.ndarray(),
-                     flags: ti.types.ndarray(), first_contact: ti.types.ndarray()):
-            for r in range(rows):  # one loop over the longest field
+                     flags: ti.types.ndarray(), first_contact: ti.types.ndarray(), nrows: ti.i32, everything: ti.i32):
+            for r in range(nrows):  # one loop over the longest field read
                 if r < s_bp:
                     for c in ti.static(range(3)):
                         build_pos[r, c] = bp[r][c]
                 if r < s_nl:
                     nbr_list[r] = nl[r]
-                if r < s_nc:
-                    nbr_cement[r] = nc[r]
                 if r < s_cnt:
                     nbr_count[r] = cnt[r]
-                if r < s_cc:
-                    cell_count[r] = cc[r]
-                if r < s_ci:
-                    cell_items[r] = ci[r]
                 if r < s_fl:
                     flags[r] = fl[r]
-                if r < s_fc:
-                    first_contact[r] = fc[r]
+                if everything != 0:
+                    if r < s_nc:
+                        nbr_cement[r] = nc[r]
+                    if r < s_cc:
+                        cell_count[r] = cc[r]
+                    if r < s_ci:
+                        cell_items[r] = ci[r]
+                    if r < s_fc:
+                        first_contact[r] = fc[r]
 
         return download
 
@@ -333,36 +343,19 @@ class ContactGrid:
 
     def lists(self):
         """The device's neighbour lists as they stand: (build positions (n, 3) float64 m, the
-        lists (n, list_capacity) int32, their lengths (n,) int32), read back by one small kernel;
-        None while they are not current (a rebuild pending, or an overflow)."""
+        lists (n, list_capacity) int32, their lengths (n,) int32), read back by the snapshot's
+        kernel (the lists' fields only); None while they are not current (a rebuild pending, or an
+        overflow)."""
+        from ..model import field_layout
+
         n, ncap = self.model.n, self.list_capacity
-        if self._lists_download is None:
-            self._lists_download = self._make_lists_download()
-        rt = np.float32 if self.model.precision == "f32" else np.float64
-        build, nbr = np.zeros((max(n, 1), 3), rt), np.zeros(max(n, 1) * ncap, np.int32)
-        count, flags = np.zeros(max(n, 1), np.int32), np.zeros(N_FLAGS, np.int32)
-        self._lists_download(build, nbr, count, flags)
+        arrays = {}
+        for name in self.STATE_FIELDS:
+            shape, dtype = field_layout(getattr(self, name))
+            arrays[name] = np.zeros(shape if name in self.LIST_FIELDS else (1,) * len(shape), dtype)
+        self._read_back(arrays, everything=False)
+        flags = arrays["flags"]
         if flags[NEED_REBUILD] != 0 or flags[OVERFLOW] != 0:
             return None
-        return build[:n].astype(np.float64), nbr[: n * ncap].reshape(n, ncap), count[:n]
-
-    def _make_lists_download(self):
-        bp, nl, cnt, fl = self.build_pos, self.nbr_list, self.nbr_count, self.flags
-        s_bp, s_nl, s_cnt, s_fl = bp.shape[0], nl.shape[0], cnt.shape[0], fl.shape[0]
-        rows = max(s_bp, s_nl, s_cnt, s_fl)
-
-        @ti.kernel
-        def download(build_pos: ti.types.ndarray(), nbr_list: ti.types.ndarray(), nbr_count: ti.types.ndarray(),
-                     flags: ti.types.ndarray()):
-            for r in range(rows):  # one loop over the longest field
-                if r < s_bp:
-                    for c in ti.static(range(3)):
-                        build_pos[r, c] = bp[r][c]
-                if r < s_nl:
-                    nbr_list[r] = nl[r]
-                if r < s_cnt:
-                    nbr_count[r] = cnt[r]
-                if r < s_fl:
-                    flags[r] = fl[r]
-
-        return download
+        return (arrays["build_pos"][:n].astype(np.float64), arrays["nbr_list"][: n * ncap].reshape(n, ncap),
+                arrays["nbr_count"][:n])
