@@ -583,28 +583,34 @@ class SceneBuilder:
         self._nl += nl
         return ids
 
-    def reserve_links(self, count: int, params: L.LinkParams) -> "LinkReserve":
+    def reserve_links(self, count: int, params) -> "LinkReserve":
         """Keep room for ``count`` more links of the type of ``params`` (e.g. the cement that
         :meth:`tcement.Simulation.cement` sets after a settle stage) beyond the links there now.
+        ``params``: a link type such as ``tc.Cement(...)``, or a list of them (the cement of
+        several regions: every type, and damping or fatigue if any of them has it, is compiled
+        in).
 
         The simulation's fields are then sized for them and its kernels compiled with their
         type, so setting up to that many links later takes the same fields and kernels (nothing
         is compiled again; without a reserve a new set of links means new fields, compiled anew:
-        about a second for a paper scene on a 2-core CPU). The room is rounded up (see
-        :func:`link_capacity`), so scenes whose link counts differ a little share fields. More
-        links than reserved still work: they get new fields. Nothing of the physics changes: the
-        room holds no link until one is set. Returns the reserve (also ``builder.link_reserve``)."""
-        if not isinstance(params, L.LinkParams):
-            raise ValueError(f"params must be a link type such as tc.Cement(...), got {params!r}")
-        try:
-            count = int(count)
-        except (TypeError, ValueError):
-            raise ValueError(f"count must be a whole number of links, got {count!r}") from None
+        about a second for a paper scene on a 2-core CPU). The room is a number of rows in all,
+        fixed now from the links already added: call it after the atoms' own links. It is
+        rounded up (see :func:`link_capacity`), so scenes whose link counts differ a little
+        share fields. More links than reserved still work: they get new fields. Nothing of the
+        physics changes: the room holds no link until one is set. Returns the reserve (also
+        ``builder.link_reserve``)."""
+        kinds = list(params) if isinstance(params, (list, tuple)) else [params]
+        if not kinds or not all(isinstance(p, L.LinkParams) for p in kinds):
+            raise ValueError(f"params must be a link type such as tc.Cement(...) or a list of them, got {params!r}")
+        if isinstance(count, bool) or not isinstance(count, (int, np.integer)):
+            raise ValueError(f"count must be a whole number of links, got {count!r}")
+        count = int(count)
         if count < 0:
             raise ValueError(f"count must be >= 0, got {count}")
-        fatigue = getattr(params, "fatigue", None) is not None
-        damped = bool(np.any(np.asarray(getattr(params, "damping", 0.0), dtype=np.float64) > 0))
-        self.link_reserve = LinkReserve(link_capacity(self._nl + count), (int(params.type_code),), damped, fatigue)
+        types = tuple(sorted({int(p.type_code) for p in kinds}))
+        fatigue = any(getattr(p, "fatigue", None) is not None for p in kinds)
+        damped = any(bool(np.any(np.asarray(getattr(p, "damping", 0.0), dtype=np.float64) > 0)) for p in kinds)
+        self.link_reserve = LinkReserve(link_capacity(self._nl + count), types, damped, fatigue)
         return self.link_reserve
 
     def max_stable_dt(self) -> float:

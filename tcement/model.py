@@ -541,7 +541,10 @@ class State:
 
     def trimmed(self, snap: dict, links: int, entries: int) -> dict:
         """``snap`` (a :meth:`snapshot`) with the link and entry rows past those in use left out:
-        the state as a scene without a reserve has it (what ``Simulation.get_state`` saves)."""
+        the state as a scene without a reserve has it (what ``Simulation.get_state`` saves).
+        (Until its links are set, a reserve that alone brings damping or fatigue in gives the
+        damped lengths or the fatigue counter rows that a scene without it has not: such a state
+        goes back only into a scene with the same reserve.)"""
         out = dict(snap)
         for name in self.FIELDS:
             axis, rows, used = self.rows_in_use(name, links, entries)

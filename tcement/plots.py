@@ -85,7 +85,8 @@ def plot_metrics(rows_or_csv_path, out_dir, title: str | None = None, parallel: 
     """Write ``plots/energy.png`` and ``plots/fracture.png`` under ``out_dir``; returns
     {"energy": path, "fracture": path}. ``parallel``: draw the second figure in a forked copy of
     this process meanwhile (the plot helper does: its run waits for the plots with a core idle;
-    drawn here after all if the copy fails)."""
+    drawn here after all if the copy fails or takes over :data:`COPY_WAIT_S`). Only a process
+    running no other thread forks (:func:`_fork`); elsewhere both are drawn here."""
     c = metrics_columns(rows_or_csv_path)
     out = Path(out_dir) / "plots"
     suffix = f" - {title}" if title else ""
@@ -105,10 +106,18 @@ def plot_metrics(rows_or_csv_path, out_dir, title: str | None = None, parallel: 
     return {"energy": energy, "fracture": fracture}
 
 
+#: Seconds the parent waits for its forked copy's figure before killing it and drawing it itself.
+COPY_WAIT_S = 60.0
+
+
 def _fork():
-    """A forked copy of this process (0 in the copy, its pid here), or None where that fails."""
+    """A forked copy of this process (0 in the copy, its pid here), or None where there is no
+    fork, it fails, or another Python thread runs here (a copy of a threaded process may hang on
+    a lock another thread held; the plot helper runs none)."""
+    import threading
+
     fork = getattr(os, "fork", None)
-    if fork is None:
+    if fork is None or threading.active_count() > 1:
         return None
     try:
         return fork()
@@ -116,13 +125,24 @@ def _fork():
         return None
 
 
-def _waited(pid: int) -> bool:
-    """Wait for the copy ``pid``; True when it wrote its figure."""
+def _waited(pid: int, timeout: float | None = None) -> bool:
+    """Wait for the copy ``pid`` (at most ``timeout`` s, default :data:`COPY_WAIT_S`; a copy
+    still running then is killed); True when it wrote its figure."""
+    import time
+
+    deadline = time.monotonic() + (COPY_WAIT_S if timeout is None else timeout)
     try:
-        _, status = os.waitpid(pid, 0)
+        while True:
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                return os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
+            if time.monotonic() > deadline:
+                os.kill(pid, 9)
+                os.waitpid(pid, 0)
+                return False
+            time.sleep(0.002)
     except OSError:
         return False
-    return os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
 
 
 def _energy_figure(c, out: Path, suffix: str) -> Path:

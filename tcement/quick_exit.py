@@ -7,9 +7,10 @@ user waits for nothing. Once a command has written all its outputs, :func:`leave
 shutdown must do and ends the process at once:
 
 * it flushes the standard streams and the logging handlers;
+* it runs the ``atexit`` handlers (tcement's renderer windows, while Taichi still runs, as the
+  renderer asks; Taichi's temporary files);
 * it closes Taichi's program (``ti.reset``), which writes the offline cache of the kernels
   compiled in this process (the next run loads them instead of compiling);
-* it runs the ``atexit`` handlers (tcement's renderer windows, Taichi's temporary files);
 * then ``os._exit`` with the command's exit code.
 
 Only the console script does this (``tcement.cli.entry``), and only for the commands of
@@ -45,10 +46,10 @@ def leave(code: int) -> None:
             if stream is not None:
                 stream.flush()
         logging.shutdown()
+        atexit._run_exitfuncs()  # (first: tcement's renderer closes its windows while Taichi runs)
         ti = sys.modules.get("taichi")
         if ti is not None:
             ti.reset()  # finalizes the program: the offline cache is written here
-        atexit._run_exitfuncs()
         for stream in (sys.stdout, sys.stderr):
             if stream is not None:
                 stream.flush()

@@ -503,7 +503,7 @@ def build_scene(cfg, arch: str | None = None, threads: int | None = None, timing
         if settle and cement_args is not None:
             # room for the cement set after settling (about as many pairs as at the start: a few
             # less on the paper's walls), so that setting it compiles nothing again
-            b.reserve_links(len(new) + max(16, len(new) // 8), cement_args[0])
+            b.reserve_links(len(new) + max(16, len(new) // 8), [cement_args[0], *(p for _, p in cement_args[2])])
     if check and s.dt > bound:
         raise config_error(cfg, "simulation.dt", f"{s.dt:g} s is over the stability bound {bound:.4g} s of this "
                                                  f"scene (stiffest mass: links, cement, ground and contacts); "

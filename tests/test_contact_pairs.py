@@ -61,6 +61,9 @@ def test_the_lists_are_refused_where_they_may_miss_a_pair():
     p = c.pairs_numpy(moved)
     assert np.array_equal(p, scan(sim, moved))
     assert c.host.source == "search"
+    p, pp = c.pairs_numpy_both(x, moved)  # X(n) within the lists' reach, X(n-1) not: both searched
+    assert np.array_equal(p, scan(sim, x)) and np.array_equal(pp, scan(sim, moved))
+    assert c.host.source == "search"
     c.request_rebuild()  # what a host write of positions does: the lists are stale until the next step
     assert np.array_equal(c.pairs_numpy(x), scan(sim, x)) and c.host.source == "search"
     sim.close()
@@ -70,3 +73,35 @@ def test_the_lists_are_refused_where_they_may_miss_a_pair():
     assert np.array_equal(brute.solver.env.contacts.pairs_numpy(y), scan(brute, y))
     assert brute.solver.env.contacts.host.source == "search"
     brute.close()
+
+
+def test_far_from_the_origin_in_f32_the_lists_are_trusted_only_as_far_as_their_rounding_allows():
+    """Two masses of other atoms 1 km out, just beyond the lists' reach (r_i + r_j + skin) when
+    the lists were built, each then moved almost half the skin towards the other: they touch.
+    The lists' build positions are rounded to f32 (6e-5 m there, more than the half skin's
+    margin), so the lists cannot be trusted that far and the search finds the pair (without the
+    rounding allowance the lists answered no pair: found by the session's review). Near the
+    origin the same moves are within the lists' reach."""
+    import tcement as tc
+
+    r = s = 0.005
+    d = 2 * r + s + 2e-6
+    for x0, trusted in ((1000.00003, False), (0.5, True)):  # (there the f32 rounding brings the pair in reach)
+        b = tc.SceneBuilder(gravity=(0.0, 0.0, 0.0))
+        b.add_masses(np.array([[x0 - d / 2, 0.3, 0.3], [x0 + d / 2, 0.3, 0.3]]), 0.01, atom=[0, 1])
+        b.enable_collisions(tc.ViscoElasticBuffer(stiffness=100.0, threshold=2 * r, damping=0.0))
+        sim = b.finalize(dt=1e-4, precision="f32", execution="serial", check_stability=False)
+        sim.step(1)
+        c = sim.solver.env.contacts
+        build, _, count = c.lists()
+        y = build.copy()
+        y[0, 0] += 0.4994 * s
+        y[1, 0] -= 0.4994 * s
+        p = c.pairs_numpy(y)
+        assert np.array_equal(p, scan(sim, y))
+        assert (c.host.source == "lists") == trusted
+        if trusted:  # near the origin the pair was not in the lists, nor touching: the test is fair
+            assert count.tolist() == [0, 0] and len(p) == 0
+        else:
+            assert p.tolist() == [[0, 1]]
+        sim.close()

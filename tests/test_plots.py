@@ -105,9 +105,32 @@ def test_the_plot_helpers_forked_drawing_writes_the_same_files(tmp_path, monkeyp
     from tcement import plots
 
     plain = plot_metrics(rows(), tmp_path / "plain", title="demo")
+    pids = []
+    fork = plots._fork
+    monkeypatch.setattr(plots, "_fork", lambda: pids.append(fork()) or pids[-1])
     forked = plot_metrics(rows(), tmp_path / "forked", title="demo", parallel=True)
+    assert len(pids) == 1 and pids[0] > 0  # (this test process runs no other thread: it forked)
     for key in ("energy", "fracture"):
         assert forked[key].read_bytes() == plain[key].read_bytes()
     monkeypatch.setattr(plots, "_fork", lambda: 2 ** 22 + 12345)  # a copy that is not there (its wait fails)
     again = plot_metrics(rows(), tmp_path / "again", title="demo", parallel=True)
     assert again["fracture"].read_bytes() == plain["fracture"].read_bytes()
+
+
+def test_a_forked_copy_that_hangs_is_killed_and_its_figure_drawn_here(tmp_path, monkeypatch):
+    import os
+    import time
+
+    from tcement import plots
+
+    def hanging():
+        pid = os.fork()
+        if pid == 0:  # a copy that never draws
+            time.sleep(60)
+            os._exit(0)
+        return pid
+
+    monkeypatch.setattr(plots, "_fork", hanging)
+    monkeypatch.setattr(plots, "COPY_WAIT_S", 0.5)
+    out = plot_metrics(rows(), tmp_path / "hung", title="demo", parallel=True)
+    assert out["fracture"].read_bytes()[:8] == PNG

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import tcement as tc
+from tcement import links as L
 from tcement.builder import link_capacity
 from tcement.config import parse_config
 
@@ -134,6 +135,23 @@ def test_reserve_links_refuses_bad_input():
         b.reserve_links(10, "cement")
     with pytest.raises(ValueError, match="whole number"):
         b.reserve_links("many", tc.Cement(stiffness=1.0))
+    with pytest.raises(ValueError, match="whole number"):
+        b.reserve_links(2.7, tc.Cement(stiffness=1.0))
+    with pytest.raises(ValueError, match="link type"):
+        b.reserve_links(10, [])
+
+
+def test_a_reserve_for_several_cements_compiles_in_what_any_of_them_needs():
+    """The cement of regions (a config's cement.regions, cement.ceiling) may be damped or tire
+    where the main cement does not: the reserve takes every one, so the cemented scene has the
+    settle stage's shape."""
+    b = tc.SceneBuilder()
+    plain = tc.Cement(stiffness=1.0)
+    tiring = tc.Cement(stiffness=1.0, damping=0.1, fatigue=tc.Fatigue(exponent=4.0, endurance=0.3))
+    alone = b.reserve_links(10, plain)
+    assert not alone.damped and not alone.fatigue
+    both = b.reserve_links(10, [plain, tiring])
+    assert both.damped and both.fatigue and both.types == (L.CEMENT,) and both.capacity == alone.capacity
 
 
 @settings(max_examples=200, deadline=None)

@@ -24,8 +24,22 @@ import numpy as np
 from .. import links as L
 
 #: The lists are trusted for positions at most this fraction of the skin from their build
-#: (half the skin, less a margin for the rounding of the device's distances and build positions).
+#: (half the skin, less a margin), less the rounding of the positions the device stored and
+#: compared (:func:`trusted_move`).
 TRUSTED_MOVE = 0.5 * (1.0 - 1e-3)
+#: Units in the last place of the largest coordinate that the device's build positions and its
+#: distances at the build may be off by (each rounded once or twice in the model's precision).
+ROUNDING_ULPS = 4.0
+
+
+def trusted_move(skin: float, precision: str, extent: float) -> float:
+    """How far (m) a mass may have moved from the lists' build for the lists to hold every pair
+    touching now: half the ``skin`` less a margin, less the rounding of the model's ``precision``
+    at coordinates up to ``extent`` (m). In f32 that rounding is about 1e-7 of the coordinate: a
+    scene 1 km from the origin loses 0.5 mm of a 5 mm half skin, and beyond some 20 km the lists
+    are never trusted (0 or less: the search answers)."""
+    eps = float(np.finfo(np.float32 if precision == "f32" else np.float64).eps)
+    return TRUSTED_MOVE * float(skin) - ROUNDING_ULPS * eps * float(extent)
 
 
 class HostContacts:
@@ -91,11 +105,15 @@ class HostContacts:
             return None
         build, nbr, count = got
         small = idx[~np.isin(idx, g.big_np)]
-        limit = (TRUSTED_MOVE * g.params_law.skin) ** 2
+        xs = [np.asarray(x, np.float64) for x in xs]
+        if any(x.shape != build.shape for x in xs):
+            return None
+        extent = max(float(np.max(np.abs(a[small]), initial=0.0)) for a in [build, *xs])
+        move = trusted_move(g.params_law.skin, g.model.precision, extent)
+        if not move > 0.0:  # (also for NaN)
+            return None
+        limit = move * move
         for x in xs:
-            x = np.asarray(x, np.float64)
-            if x.shape != build.shape:
-                return None
             d = x[small] - build[small]
             moved = np.einsum("ij,ij->i", d, d)
             if not (len(moved) == 0 or np.max(moved) <= limit):  # (also False for NaN)
