@@ -104,14 +104,23 @@ def test_the_plot_helpers_forked_drawing_writes_the_same_files(tmp_path, monkeyp
     the bytes of the plain drawing; when the copy fails, the figure is drawn here after all."""
     from tcement import plots
 
+    import json
+    import subprocess
+    import sys
+
     plain = plot_metrics(rows(), tmp_path / "plain", title="demo")
-    pids = []
-    fork = plots._fork
-    monkeypatch.setattr(plots, "_fork", lambda: pids.append(fork()) or pids[-1])
-    forked = plot_metrics(rows(), tmp_path / "forked", title="demo", parallel=True)
-    assert len(pids) == 1 and pids[0] > 0  # (this test process runs no other thread: it forked)
+    # in a process of its own, as the helper is (this one may run other threads, which stop a fork)
+    script = ("import json, sys\nfrom tcement import plots\npids = []\nfork = plots._fork\n"
+              "plots._fork = lambda: pids.append(fork()) or pids[-1]\n"
+              "job = json.load(sys.stdin)\nplots.plot_metrics(job['rows'], job['out'], title='demo', parallel=True)\n"
+              "print(json.dumps(pids))\n")
+    p = subprocess.run([sys.executable, "-c", script], input=json.dumps({"rows": rows(), "out": str(tmp_path / "forked")}),
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    pids = json.loads(p.stdout.strip().splitlines()[-1])
+    assert len(pids) == 1 and pids[0] > 0  # it forked
     for key in ("energy", "fracture"):
-        assert forked[key].read_bytes() == plain[key].read_bytes()
+        assert (tmp_path / "forked" / "plots" / f"{key}.png").read_bytes() == plain[key].read_bytes()
     monkeypatch.setattr(plots, "_fork", lambda: 2 ** 22 + 12345)  # a copy that is not there (its wait fails)
     again = plot_metrics(rows(), tmp_path / "again", title="demo", parallel=True)
     assert again["fracture"].read_bytes() == plain["fracture"].read_bytes()
