@@ -389,7 +389,7 @@ class CollisionSpec(_Spec):
     damping: Num = _f(0.2, "contact viscosity, N*s/m", ge=0, le=1e6)
     radius: Optional[Num] = _f(None, "contact radius of every mass, m (default: half the smallest mesh; 1e-7 "
                                      "to 10: the collision grid's cells are sized by it)", ge=1e-7, le=10.0)
-    skin: Optional[Num] = _f(None, "grid rebuild margin, m (default: half the radius; 1e-7 to 10)", ge=1e-7,
+    skin: Optional[Num] = _f(None, "grid rebuild margin, m (default: the contact radius; 1e-7 to 10)", ge=1e-7,
                              le=10.0)
 
 
