@@ -280,3 +280,31 @@ def test_cell_ids_depend_on_the_outputs_and_a_rerun_with_other_outputs_is_refuse
     assert "\n" not in msg and str(out) in msg and "still: False there, True here" in msg, msg
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
     assert not any(p.name.startswith("still_") for p in out.rglob("*"))
+
+
+def test_a_killed_workers_scratch_folder_goes_even_before_its_parent_reaps_it(tmp_path, monkeypatch):
+    """A worker killed mid-cell stays a zombie until its nanny waits for it, and the scheduler may
+    hand its cell to another worker before that: the next cell removes the dead worker's scratch
+    folder all the same, and leaves a live process's alone."""
+    from tcement.sweep import cells
+
+    monkeypatch.setattr(tempfile, "gettempdir", lambda: str(tmp_path))
+    pid = os.fork()
+    if pid == 0:
+        os._exit(0)  # dead at once; not reaped below until the check has run: a zombie
+    live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        for _ in range(200):  # until the child has exited (its state is Z)
+            if cells._gone(pid):
+                break
+            time.sleep(0.01)
+        dead_dir = tmp_path / f"tcement-cell-{pid}-c0-x"
+        live_dir = tmp_path / f"tcement-cell-{live.pid}-c1-y"
+        dead_dir.mkdir()
+        live_dir.mkdir()
+        cells._clean_stale_scratch()
+        assert not dead_dir.exists() and live_dir.exists()
+    finally:
+        live.kill()
+        live.wait()
+        os.waitpid(pid, 0)

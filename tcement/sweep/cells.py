@@ -95,12 +95,26 @@ def _clean_stale_scratch() -> None:
         pid = p.name[len(_SCRATCH):].split("-", 1)[0]
         if not pid.isdigit() or not 0 < int(pid) < 2**22 or int(pid) == os.getpid():
             continue
-        try:
-            os.kill(int(pid), 0)
-        except ProcessLookupError:
+        if _gone(int(pid)):
             shutil.rmtree(p, ignore_errors=True)
-        except (OSError, OverflowError):  # alive (another user's), or not a pid
-            pass
+
+
+def _gone(pid: int) -> bool:
+    """Whether process ``pid`` has ended: no such process, or one that is dead but not yet
+    reaped by its parent (a zombie: a killed worker whose nanny has not waited for it yet, while
+    the scheduler already gave its cell to another worker)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except (OSError, OverflowError):  # alive (another user's), or not a pid
+        return False
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False  # no /proc (not Linux): alive as far as we can tell
+    state = stat.rsplit(")", 1)[-1].split()[:1]  # the field after the command name, which may hold spaces
+    return bool(state) and state[0] in ("Z", "X")
 
 
 def run_cell(cell: dict, timeout: float | None = None) -> dict:
