@@ -117,11 +117,6 @@ class Model:
     (the builder's :class:`~tcement.builder.LinkTable`).
     """
 
-    #: The numpy arrays of ``.np`` and what each is to the dynamics (``Simulation.fingerprint``
-    #: hashes by this, so a new array declared here is fingerprinted with no edit there):
-    #: ``"scene"``, part of every fingerprint; ``"drive"``, part of it when the scene has motions
-    #: (without, they hold only -1 and the positions); ``"derived"``, a function of the link
-    #: table (the CSR adjacency: the table is hashed instead).
     #: The link table's type-specific columns that live on the device, each as the field
     #: ``link_<column>`` (one value per link when the model has that part, else one stand-in),
     #: with the model flag that says whether it has it: the cement's zones and slopes, then the
@@ -130,6 +125,11 @@ class Model:
                            ("dbreak", "has_cement"), ("dfree", "has_cement"),
                            ("fat_m", "has_fatigue"), ("fat_e", "has_fatigue"), ("fat_h", "has_fatigue"))
 
+    #: The numpy arrays of ``.np`` and what each is to the dynamics (``Simulation.fingerprint``
+    #: hashes by this, so a new array declared here is fingerprinted with no edit there):
+    #: ``"scene"``, part of every fingerprint; ``"drive"``, part of it when the scene has motions
+    #: (without, they hold only -1 and the positions); ``"derived"``, a function of the link
+    #: table (the CSR adjacency: the table is hashed instead).
     NP_ARRAYS = {"mass": "scene", "fixed": "scene", "atom": "scene",
                  "csr_start": "derived", "entry_nbr": "derived", "entry_link": "derived",
                  "drive": "drive", "drive_origin": "drive"}
@@ -537,7 +537,7 @@ class State:
         else:
             return 0, shape[0], shape[0]
         rows = shape[axis]
-        return axis, rows, min(rows, max(int(used), 1)) if rows > 1 else rows
+        return axis, rows, (min(rows, max(int(used), 1)) if rows > 1 else rows)
 
     def trimmed(self, snap: dict, links: int, entries: int) -> dict:
         """``snap`` (a :meth:`snapshot`) with the link and entry rows past those in use left out:

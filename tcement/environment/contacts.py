@@ -20,7 +20,7 @@ import numpy as np
 import taichi as ti
 
 from .. import fieldtrees
-from ..model import fill_field
+from ..model import field_layout, fill_field
 
 from .contact_pairs import HostContacts
 from .contact_slots import (N_FLAGS, N_PARAMS, NEED_REBUILD, NO_CONTACT, OVERFLOW, P_CELL,  # noqa: F401
@@ -231,27 +231,25 @@ class ContactGrid:
 
     def snapshot(self) -> dict:
         """:attr:`STATE_FIELDS` as numpy arrays of the fields' shapes, read by one kernel."""
-        from ..model import field_layout
+        return self._read_back(self.STATE_FIELDS)
 
-        out = {}
-        for name in self.STATE_FIELDS:
-            shape, dtype = field_layout(getattr(self, name))
-            out[name] = np.zeros(shape, dtype)
-        self._read_back(out, everything=True)
-        return out
-
-    #: The fields of :attr:`STATE_FIELDS` that :meth:`lists` reads back (the others: stand-ins).
+    #: The fields of :attr:`STATE_FIELDS` that :meth:`lists` reads back.
     LIST_FIELDS = ("build_pos", "nbr_list", "nbr_count", "flags")
 
-    def _read_back(self, arrays: dict, everything: bool) -> None:
-        """Fill ``arrays`` (numpy, by name: the fields' shapes, or one-element stand-ins for those
-        not read) from the fields: all of :attr:`STATE_FIELDS`, or only :attr:`LIST_FIELDS`, in
-        one launch of one kernel (compiled once for both uses)."""
+    def _read_back(self, names: tuple) -> dict:
+        """The fields ``names`` (all of :attr:`STATE_FIELDS`, or :attr:`LIST_FIELDS`) as numpy
+        arrays of their shapes, in one launch of one kernel compiled once for both uses (the
+        fields not read get one-element stand-ins)."""
         if getattr(self, "_download", None) is None:
             self._download = self._make_download()
-        names = self.STATE_FIELDS if everything else self.LIST_FIELDS
+        arrays = {}
+        for name in self.STATE_FIELDS:
+            shape, dtype = field_layout(getattr(self, name))
+            arrays[name] = np.zeros(shape if name in names else (1,) * len(shape), dtype)
         rows = max(getattr(self, name).shape[0] for name in names)
+        everything = all(name in names for name in self.STATE_FIELDS)
         self._download(*(arrays[name] for name in self.STATE_FIELDS), rows, 1 if everything else 0)
+        return {name: arrays[name] for name in names}
 
     def _make_download(self):
         f = {name: getattr(self, name) for name in self.STATE_FIELDS}
@@ -346,14 +344,8 @@ class ContactGrid:
         lists (n, list_capacity) int32, their lengths (n,) int32), read back by the snapshot's
         kernel (the lists' fields only); None while they are not current (a rebuild pending, or an
         overflow)."""
-        from ..model import field_layout
-
         n, ncap = self.model.n, self.list_capacity
-        arrays = {}
-        for name in self.STATE_FIELDS:
-            shape, dtype = field_layout(getattr(self, name))
-            arrays[name] = np.zeros(shape if name in self.LIST_FIELDS else (1,) * len(shape), dtype)
-        self._read_back(arrays, everything=False)
+        arrays = self._read_back(self.LIST_FIELDS)
         flags = arrays["flags"]
         if flags[NEED_REBUILD] != 0 or flags[OVERFLOW] != 0:
             return None
